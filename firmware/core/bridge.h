@@ -1,0 +1,61 @@
+/* Bridge logic: host frames in, Dynamixel transactions out, replies back.
+ *
+ * Portable C99, no AVR headers, no clock: time enters only through
+ * hs_bridge_tick_ms(). The caller owns the storage (static on the AVR, a
+ * cffi-allocated struct in tests) and drives it from a main loop:
+ *
+ *   host UART RX byte   -> hs_bridge_host_rx(b, byte)
+ *   1 ms timer          -> hs_bridge_tick_ms(b, 1)
+ *   host UART TX room   <- hs_bridge_host_tx(b, buf, room)
+ *   bus idle            -> x = hs_bridge_bus_next(b); send x->bytes at x->baud
+ *   bus RX byte         -> if (hs_bridge_bus_rx(b, byte)) transaction done
+ *   reply timer expired -> hs_bridge_bus_timeout(b)
+ *   sent, no reply due  -> hs_bridge_bus_sent(b)
+ *
+ * Exactly one bus transaction is in flight at a time; the HAL must finish it
+ * (reply complete, timeout, or sent-without-reply) before asking for the next.
+ * Motion packets go before telemetry reads, so telemetry never stalls motion.
+ */
+#ifndef HS_BRIDGE_H
+#define HS_BRIDGE_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "bridge_state.h" /* hs_bridge_t, hs_config_t: full types so callers can allocate them */
+
+/* One bus transaction for the HAL to carry out. */
+typedef struct {
+    const uint8_t *bytes;      /* complete instruction packet, FF FF .. checksum */
+    uint8_t len;
+    uint8_t baud;              /* Dynamixel baud value (bps = 2e6/(v+1)); the HAL reprograms UART1 if it differs */
+    bool expect_reply;         /* false: call hs_bridge_bus_sent() once the last stop bit has left (TXC) */
+    uint16_t reply_timeout_us; /* from end of transmission; derived from baud, return delay and reply length */
+} hs_bus_xfer_t;
+
+/* Defaults from protocol/spec.toml limits. */
+void hs_config_defaults(hs_config_t *cfg);
+/* EEPROM image with CRC: encode into buf (returns length), decode returns false on bad CRC/range. */
+uint8_t hs_config_serialize(const hs_config_t *cfg, uint8_t *buf, uint8_t max);
+bool hs_config_deserialize(hs_config_t *cfg, const uint8_t *buf, uint8_t len);
+
+/* reset_cause is reported in IDENTIFY (the AVR passes MCUCSR). config_defaulted sets STATUS flag CONFIG_DEFAULTED. */
+void hs_bridge_init(hs_bridge_t *b, const hs_config_t *cfg, uint8_t reset_cause, bool config_defaulted);
+
+void hs_bridge_host_rx(hs_bridge_t *b, uint8_t byte);
+/* Copies up to max pending encoded host bytes into out; returns the count. */
+uint8_t hs_bridge_host_tx(hs_bridge_t *b, uint8_t *out, uint8_t max);
+/* A host-RX overrun seen by the HAL (ring full, DOR): counted in STATUS.overruns. */
+void hs_bridge_note_overrun(hs_bridge_t *b);
+
+void hs_bridge_tick_ms(hs_bridge_t *b, uint16_t elapsed_ms);
+
+const hs_bus_xfer_t *hs_bridge_bus_next(hs_bridge_t *b); /* NULL when nothing to do */
+bool hs_bridge_bus_rx(hs_bridge_t *b, uint8_t byte);      /* true when the awaited status packet is complete */
+void hs_bridge_bus_timeout(hs_bridge_t *b);
+void hs_bridge_bus_sent(hs_bridge_t *b);
+
+/* True once after a CONFIG was accepted; copies it for the HAL to store in EEPROM. */
+bool hs_bridge_take_config_write(hs_bridge_t *b, hs_config_t *out);
+
+#endif
