@@ -1,0 +1,52 @@
+"""Where the host's time comes from: the wall clock, or a simulator's.
+
+The link client asks its port for a clock (``getattr(port, "clock",
+RealClock())``). Hardware ports have none and get the monotonic wall clock;
+``sim://`` hands over its virtual clock, so sleeping on it advances the
+simulated board instead of waiting. This is the only difference between a
+simulated and a real robot that the host code ever sees.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Protocol
+
+
+class Clock(Protocol):
+    """Seconds since an arbitrary origin, and a way to let time pass."""
+
+    def now(self) -> float: ...
+
+    def sleep(self, seconds: float) -> None: ...
+
+
+class RealClock:
+    """The monotonic wall clock (hardware, and ``sim://?realtime=1``)."""
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, seconds: float) -> None:
+        if seconds > 0:
+            time.sleep(seconds)
+
+
+class VirtualClock:
+    """Simulated time: ``sleep`` runs the simulation forward instead of waiting.
+
+    ``advance(seconds)`` is the simulator's step function; it must move
+    ``now()`` forward by exactly ``seconds``. Results are therefore a pure
+    function of the inputs, independent of the host machine's speed.
+    """
+
+    def __init__(self, now: Callable[[], float], advance: Callable[[float], None]) -> None:
+        self._now = now
+        self._advance = advance
+
+    def now(self) -> float:
+        return self._now()
+
+    def sleep(self, seconds: float) -> None:
+        if seconds > 0:
+            self._advance(seconds)
