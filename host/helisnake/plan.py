@@ -1,0 +1,110 @@
+"""One control step: helix -> link frames -> joint angles -> servo goals, plus the wheel drive.
+
+plan() is what the CLI prints and what a controller calls every step; it does
+everything with whole-array operations so 1000 links cost about as much Python
+as 7.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from helisnake import constraint, servo_map
+from helisnake.errors import JointLimitError
+from helisnake.helix import Helix, LinkFrames, Model, link_frames, make_helix
+from helisnake.kinematics import inverse_kinematics
+from helisnake.robot import AXES, Robot
+from helisnake.velocity import ClimbVelocity, climb_velocity
+
+
+@dataclass(frozen=True)
+class Plan:
+    robot: Robot
+    helix: Helix
+    frames: LinkFrames
+    joint_angles: np.ndarray  # (n-1, 3) rad, columns roll, pitch, yaw
+    goal_positions: np.ndarray  # (n-1, 3) DX-117 Goal Position
+    velocity: ClimbVelocity
+    wheel_commands: np.ndarray  # (n,) RX-28 wheel-mode Moving Speed
+
+    # The slip check is a diagnostic, not part of the command path, so it is
+    # worked out only when asked for.
+    @cached_property
+    def contacts(self) -> np.ndarray:
+        """(n, 3) m, wheel contact points: wheel offset below each midpoint."""
+        return self.frames.contacts(self.helix.wheel_offset)
+
+    @cached_property
+    def headings(self) -> np.ndarray:
+        """(n,) rad, each wheel's rolling direction on the unrolled pole surface."""
+        return constraint.wheel_headings(self.contacts, self.frames.rotations[:, :, 0])
+
+    @cached_property
+    def heading_spread(self) -> float:
+        return constraint.heading_spread(self.headings)
+
+    @cached_property
+    def screw(self) -> constraint.Screw:
+        """Least-squares coil motion for the commanded wheel speed, with its slip."""
+        return constraint.fit_screw(
+            self.contacts, self.frames.rotations[:, :, 0],
+            self.velocity.wheel_speed, self.robot.wheel_radius,
+        )
+
+
+def plan(
+    robot: Robot,
+    pitch: float,
+    *,
+    radius: float | None = None,
+    pole_diameter: float | None = None,
+    wheel_offset: float | None = None,
+    climb_speed: float = 0.0,
+    model: Model = "tangent",
+    theta0: float = 0.0,
+    height0: float = 0.0,
+) -> Plan:
+    """Plan the helix of pitch φ (rad) for `robot` and drive it at climb_speed (m/s).
+
+    Give radius (R, m), or pole_diameter (m), or both. The wheel offset
+    R − pole radius defaults to the robot's. Link 0's midpoint sits at angle
+    theta0 (rad) and height height0 (m). Raises GeometryError, JointLimitError or
+    ServoRangeError rather than return a plan the robot cannot follow.
+    """
+    if wheel_offset is None and (radius is None or pole_diameter is None):
+        wheel_offset = robot.wheel_offset
+    helix = make_helix(
+        pitch, robot.links, robot.link_length,
+        radius=radius, pole_diameter=pole_diameter, wheel_offset=wheel_offset, model=model,
+    )
+    frames = link_frames(helix, theta0, height0)
+    angles = inverse_kinematics(frames)
+    check_joint_limits(robot, angles)
+    goals = servo_map.goal_positions(robot, angles)
+    velocity = climb_velocity(climb_speed, pitch, helix.pole_radius, robot.wheel_radius)
+    commands = servo_map.wheel_commands(robot, velocity.wheel_speed)
+    return Plan(
+        robot=robot,
+        helix=helix,
+        frames=frames,
+        joint_angles=angles,
+        goal_positions=goals,
+        velocity=velocity,
+        wheel_commands=commands,
+    )
+
+
+def check_joint_limits(robot: Robot, joint_angles: np.ndarray) -> None:
+    """Refuse joint angles (n-1, 3) rad outside the robot's limits, naming the first offender."""
+    low, high = joint_angles < robot.joint_min, joint_angles > robot.joint_max
+    if low.any() or high.any():
+        j, k = np.argwhere(low | high)[0]
+        limit = robot.joint_min[j, k] if low[j, k] else robot.joint_max[j, k]
+        raise JointLimitError(
+            f"joint {j + 1} {AXES[k]} angle {math.degrees(joint_angles[j, k]):.2f}° "
+            f"exceeds its limit {math.degrees(limit):+.2f}°"
+        )

@@ -1,0 +1,372 @@
+"""Robot description: geometry, mass, servo wiring and servo calibration.
+
+The default is the paper's robot (7 links of 0.19 m, 0.43 kg each, 0.05 m
+wheels). A description can also be loaded from TOML (see data/paper_robot.toml);
+every TOML field is checked and an unknown or out-of-range field raises
+ConfigError naming it. Attributes are SI; TOML keys carry their unit in the name
+(`length_m`, `limit_deg`, `max_speed_rpm`) so a file cannot be misread.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from helisnake.errors import ConfigError
+
+AXES = ("roll", "pitch", "yaw")
+RAD_S_PER_RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
+MAX_BUS_ID = 253  # Dynamixel ids 0-253; 254 is broadcast
+SERVO_HALF_RANGE = math.radians(150.0)  # DX-117 position range is 300 degrees
+DEFAULT_JOINT_LIMIT = math.radians(100.0)
+DEFAULT_UNITS_PER_RPM = 1.0 / 0.111  # Moving Speed units per rpm, both servos
+
+
+@dataclass(frozen=True)
+class JointServo:
+    """One DX-117 of a joint. Servo angle = sign * joint angle + offset."""
+
+    id: int
+    offset: float = 0.0  # rad, the servo angle when the joint angle is zero
+    sign: int = 1
+    min_angle: float = -DEFAULT_JOINT_LIMIT  # rad, joint angle
+    max_angle: float = DEFAULT_JOINT_LIMIT  # rad, joint angle
+
+
+@dataclass(frozen=True)
+class WheelServo:
+    """The RX-28 that drives a link's wheels. sign=+1: servo CCW rolls the link along +x."""
+
+    id: int
+    sign: int = 1
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A chain of `links` identical links joined by roll-pitch-yaw joints.
+
+    joint_servos[j] holds the (roll, pitch, yaw) servos of joint j, between link j
+    and link j+1 (0-based); wheel_servos[i] drives link i.
+    """
+
+    joint_servos: tuple[tuple[JointServo, JointServo, JointServo], ...]
+    wheel_servos: tuple[WheelServo, ...]
+    name: str = "paper-robot"
+    link_length: float = 0.19  # m, joint to joint; also the link box length
+    link_width: float = 0.11  # m, link box along the axle (link z)
+    link_height: float = 0.075  # m, link box along link y
+    link_mass: float = 0.43  # kg, whole module including wheels and servos
+    wheel_radius: float = 0.05  # m
+    wheel_width: float = 0.01  # m
+    wheel_mass: float = 0.05  # kg per wheel; not in the paper, a light rim assumed
+    wheels_per_link: int = 2
+    wheel_offset: float = 0.055  # m, link centre-line height above the rolling surface
+    joint_max_speed: float = 85.0 * RAD_S_PER_RPM  # rad/s, DX-117 no-load speed at 18.5 V
+    joint_units_per_rpm: float = DEFAULT_UNITS_PER_RPM
+    wheel_units_per_rpm: float = DEFAULT_UNITS_PER_RPM
+    source: str = field(default="built-in", compare=False)
+
+    def __post_init__(self) -> None:
+        for attr, (lo, hi, lo_open) in _RANGES.items():
+            _check_range(attr, getattr(self, attr), lo, hi, lo_open)
+        if self.links < 2:
+            raise ConfigError(f"links = {self.links}: a robot needs at least 2 links")
+        if len(self.joint_servos) != self.links - 1:
+            raise ConfigError(
+                f"joint_servos: {len(self.joint_servos)} joints given, "
+                f"{self.links} links need {self.links - 1}"
+            )
+        seen: dict[int, str] = {}
+        for j, servos in enumerate(self.joint_servos):
+            for axis, s in zip(AXES, servos, strict=True):
+                name = f"joint {j + 1} {axis}"
+                _check_servo(name, s)
+                _claim_id(seen, s.id, name)
+        for i, w in enumerate(self.wheel_servos):
+            name = f"wheel {i + 1}"
+            if w.sign not in (-1, 1):
+                raise ConfigError(f"{name} sign = {w.sign}: must be 1 or -1")
+            _claim_id(seen, w.id, name)
+
+    @property
+    def links(self) -> int:
+        return len(self.wheel_servos)
+
+    # Arrays for the vectorised control step, built once per robot.
+    @cached_property
+    def joint_ids(self) -> np.ndarray:
+        return np.array([[s.id for s in j] for j in self.joint_servos], dtype=np.int64).reshape(-1, 3)
+
+    @cached_property
+    def joint_offsets(self) -> np.ndarray:
+        return np.array([[s.offset for s in j] for j in self.joint_servos], dtype=float).reshape(-1, 3)
+
+    @cached_property
+    def joint_signs(self) -> np.ndarray:
+        return np.array([[s.sign for s in j] for j in self.joint_servos], dtype=float).reshape(-1, 3)
+
+    @cached_property
+    def joint_min(self) -> np.ndarray:
+        return np.array([[s.min_angle for s in j] for j in self.joint_servos], dtype=float).reshape(-1, 3)
+
+    @cached_property
+    def joint_max(self) -> np.ndarray:
+        return np.array([[s.max_angle for s in j] for j in self.joint_servos], dtype=float).reshape(-1, 3)
+
+    @cached_property
+    def wheel_ids(self) -> np.ndarray:
+        return np.array([w.id for w in self.wheel_servos], dtype=np.int64)
+
+    @cached_property
+    def wheel_signs(self) -> np.ndarray:
+        return np.array([w.sign for w in self.wheel_servos], dtype=float)
+
+    def with_overrides(self, **changes: Any) -> Robot:
+        """A copy with scalar fields changed (validated again). `links` may change
+        only on a robot whose servos follow the default wiring."""
+        links = changes.pop("links", None)
+        robot = self
+        if links is not None and links != self.links:
+            if self != default_robot(self.links, **_scalars(self)):
+                raise ConfigError(
+                    f"links = {links} conflicts with {self.source}, which wires {self.links} links"
+                )
+            robot = default_robot(links, **_scalars(self))
+        return replace(robot, **changes) if changes else robot
+
+
+def default_robot(links: int = 7, **scalars: Any) -> Robot:
+    """The paper's robot with `links` links and the default wiring: joint j
+    (1-based) uses ids 3j-2, 3j-1, 3j for roll, pitch, yaw; wheels use 21, 22, ...
+    unless the joints already reach 21, in which case they follow the last joint id."""
+    if not isinstance(links, int) or links < 2:
+        raise ConfigError(f"links = {links}: a robot needs at least 2 links")
+    joints = tuple(
+        tuple(JointServo(id=3 * j + k + 1) for k in range(3)) for j in range(links - 1)
+    )
+    first_wheel = max(21, 3 * (links - 1) + 1)
+    wheels = tuple(WheelServo(id=first_wheel + i) for i in range(links))
+    return Robot(joint_servos=joints, wheel_servos=wheels, **scalars)  # type: ignore[arg-type]
+
+
+# --- validation ---------------------------------------------------------------
+
+# attr: (low, high, low bound excluded)
+_RANGES: dict[str, tuple[float, float, bool]] = {
+    "link_length": (0.0, 10.0, True),
+    "link_width": (0.0, 1.0, True),
+    "link_height": (0.0, 1.0, True),
+    "link_mass": (0.0, 100.0, True),
+    "wheel_radius": (0.0, 1.0, True),
+    "wheel_width": (0.0, 1.0, True),
+    "wheel_mass": (0.0, 100.0, False),
+    "wheels_per_link": (1, 4, False),
+    "wheel_offset": (0.0, 1.0, True),
+    # Moving Speed is 1-1023 units of ~0.111 rpm, so ~114 rpm is the register's top.
+    "joint_max_speed": (0.0, 114.0 * RAD_S_PER_RPM, True),
+    "joint_units_per_rpm": (0.0, 100.0, True),
+    "wheel_units_per_rpm": (0.0, 100.0, True),
+}
+
+
+def _check_range(name: str, value: Any, lo: float, hi: float, lo_open: bool, unit: str = "") -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{name} = {value!r}: must be a finite number")
+    if value > hi or value < lo or (lo_open and value == lo):
+        low = f"> {lo}" if lo_open else f">= {lo}"
+        raise ConfigError(f"{name} = {value}{unit} out of range: must be {low} and <= {hi}{unit}")
+
+
+def _check_servo(name: str, s: JointServo) -> None:
+    if s.sign not in (-1, 1):
+        raise ConfigError(f"{name} sign = {s.sign}: must be 1 or -1")
+    for attr in ("offset", "min_angle", "max_angle"):
+        v = getattr(s, attr)
+        _check_range(f"{name} {attr}", v, -SERVO_HALF_RANGE, SERVO_HALF_RANGE, False, " rad")
+    if not s.min_angle < s.max_angle:
+        raise ConfigError(f"{name}: min_angle {s.min_angle} must be below max_angle {s.max_angle}")
+
+
+def _claim_id(seen: dict[int, str], sid: Any, name: str) -> None:
+    if isinstance(sid, bool) or not isinstance(sid, int) or sid < 0:
+        raise ConfigError(f"{name} id = {sid!r}: must be a non-negative integer")
+    if sid in seen:
+        raise ConfigError(f"{name} id = {sid} duplicates {seen[sid]}")
+    seen[sid] = name
+
+
+def _scalars(robot: Robot) -> dict[str, Any]:
+    return {a: getattr(robot, a) for a in (*_RANGES, "name")}
+
+
+# --- TOML ---------------------------------------------------------------------
+
+# TOML key -> (Robot attribute, factor to SI, integer?, low, high, low excluded)
+_TOML_SCALARS: dict[str, dict[str, tuple[str, float, bool, float, float, bool]]] = {
+    "link": {
+        "length_m": ("link_length", 1.0, False, 0.0, 10.0, True),
+        "width_m": ("link_width", 1.0, False, 0.0, 1.0, True),
+        "height_m": ("link_height", 1.0, False, 0.0, 1.0, True),
+        "mass_kg": ("link_mass", 1.0, False, 0.0, 100.0, True),
+        "wheel_offset_m": ("wheel_offset", 1.0, False, 0.0, 1.0, True),
+    },
+    "wheel": {
+        "radius_m": ("wheel_radius", 1.0, False, 0.0, 1.0, True),
+        "width_m": ("wheel_width", 1.0, False, 0.0, 1.0, True),
+        "mass_kg": ("wheel_mass", 1.0, False, 0.0, 100.0, False),
+        "per_link": ("wheels_per_link", 1.0, True, 1, 4, False),
+        "units_per_rpm": ("wheel_units_per_rpm", 1.0, False, 0.0, 100.0, True),
+    },
+    "joint": {
+        "max_speed_rpm": ("joint_max_speed", RAD_S_PER_RPM, False, 0.0, 114.0, True),
+        "units_per_rpm": ("joint_units_per_rpm", 1.0, False, 0.0, 100.0, True),
+    },
+}
+_TOP_KEYS = {"name", "links", "link", "wheel", "joint", "joints", "wheels"}
+_SERVO_KEYS = {"id", "offset_deg", "sign", "min_deg", "max_deg"}
+
+
+def load_robot(path: str | Path) -> Robot:
+    """Read and validate a robot TOML file; ConfigError names the bad field."""
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            doc = tomllib.load(f)
+    except OSError as e:
+        raise ConfigError(f"cannot read robot file {path}: {e.strerror}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"robot file {path}: {e}") from None
+    try:
+        return robot_from_dict(doc, source=str(path))
+    except ConfigError as e:
+        raise ConfigError(f"robot file {path}: {e}") from None
+
+
+def robot_from_dict(doc: dict[str, Any], source: str = "robot description") -> Robot:
+    """Build a Robot from a parsed TOML document (see load_robot)."""
+    _no_unknown(doc, _TOP_KEYS, "")
+    name = doc.get("name", "robot")
+    if not isinstance(name, str):
+        raise ConfigError(f"name = {name!r}: must be a string")
+    links = _number(doc, "links", "links", True, 2, 10_000, False, default=7)
+    scalars: dict[str, Any] = {"name": name}
+    for table, keys in _TOML_SCALARS.items():
+        sub = _table(doc, table, table)
+        _no_unknown(sub, set(keys) | ({"limit_deg"} if table == "joint" else set()), table + ".")
+        for key, (attr, factor, integer, lo, hi, lo_open) in keys.items():
+            if key in sub:
+                scalars[attr] = _number(sub, key, f"{table}.{key}", integer, lo, hi, lo_open) * factor
+    limit_deg = _number(_table(doc, "joint", "joint"), "limit_deg", "joint.limit_deg",
+                        False, 0.0, 150.0, True, default=100.0)
+    base = default_robot(links)
+    joints = _joint_servos(doc, base, math.radians(limit_deg))
+    wheels = _wheel_servos(doc, base)
+    seen: dict[int, str] = {}
+    for label, sid in _labelled_ids(doc, joints, wheels):
+        if sid in seen:
+            raise ConfigError(f"{label} = {sid} duplicates {seen[sid]}")
+        seen[sid] = label
+    return Robot(joint_servos=joints, wheel_servos=wheels, source=source, **scalars)
+
+
+def _joint_servos(doc: dict[str, Any], base: Robot, limit: float) -> tuple:
+    entries = _array(doc, "joints", base.links - 1)
+    out = []
+    for j, defaults in enumerate(base.joint_servos):
+        entry = entries[j] if entries is not None else {}
+        _no_unknown(entry, set(AXES), f"joints[{j + 1}].")
+        axes = []
+        for axis, d in zip(AXES, defaults, strict=True):
+            where = f"joints[{j + 1}].{axis}"
+            s = entry.get(axis, {})
+            if not isinstance(s, dict):
+                raise ConfigError(f"{where} must be a table like {{ id = 1, offset_deg = 0.0 }}")
+            _no_unknown(s, _SERVO_KEYS, where + ".")
+            lo = math.radians(_number(s, "min_deg", f"{where}.min_deg", False, -150.0, 150.0, False,
+                                      default=-math.degrees(limit)))
+            hi = math.radians(_number(s, "max_deg", f"{where}.max_deg", False, -150.0, 150.0, False,
+                                      default=math.degrees(limit)))
+            if not lo < hi:
+                raise ConfigError(f"{where}.min_deg must be below {where}.max_deg")
+            axes.append(JointServo(
+                id=_number(s, "id", f"{where}.id", True, 0, MAX_BUS_ID, False, default=d.id),
+                offset=math.radians(_number(s, "offset_deg", f"{where}.offset_deg",
+                                            False, -150.0, 150.0, False, default=0.0)),
+                sign=_sign(s, f"{where}.sign"),
+                min_angle=lo,
+                max_angle=hi,
+            ))
+        out.append(tuple(axes))
+    return tuple(out)
+
+
+def _wheel_servos(doc: dict[str, Any], base: Robot) -> tuple:
+    entries = _array(doc, "wheels", base.links)
+    out = []
+    for i, d in enumerate(base.wheel_servos):
+        entry = entries[i] if entries is not None else {}
+        where = f"wheels[{i + 1}]"
+        _no_unknown(entry, {"id", "sign"}, where + ".")
+        out.append(WheelServo(
+            id=_number(entry, "id", f"{where}.id", True, 0, MAX_BUS_ID, False, default=d.id),
+            sign=_sign(entry, f"{where}.sign"),
+        ))
+    return tuple(out)
+
+
+def _labelled_ids(doc: dict[str, Any], joints: tuple, wheels: tuple):
+    for j, servos in enumerate(joints):
+        for axis, s in zip(AXES, servos, strict=True):
+            yield f"joints[{j + 1}].{axis}.id", s.id
+    for i, w in enumerate(wheels):
+        yield f"wheels[{i + 1}].id", w.id
+
+
+def _no_unknown(table: dict[str, Any], allowed: set[str], prefix: str) -> None:
+    for key in table:
+        if key not in allowed:
+            raise ConfigError(f"unknown field '{prefix}{key}' (allowed: {', '.join(sorted(allowed))})")
+
+
+def _table(doc: dict[str, Any], key: str, where: str) -> dict[str, Any]:
+    sub = doc.get(key, {})
+    if not isinstance(sub, dict):
+        raise ConfigError(f"{where} must be a table")
+    return sub
+
+
+def _array(doc: dict[str, Any], key: str, count: int) -> list[dict[str, Any]] | None:
+    if key not in doc:
+        return None
+    entries = doc[key]
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+        raise ConfigError(f"{key} must be an array of tables ([[{key}]])")
+    if len(entries) != count:
+        raise ConfigError(f"{key}: {len(entries)} entries given, the robot has {count}")
+    return entries
+
+
+def _number(table: dict[str, Any], key: str, where: str, integer: bool, lo: float, hi: float,
+            lo_open: bool, default: Any = None) -> Any:
+    if key not in table:
+        if default is None:
+            raise ConfigError(f"missing field '{where}'")
+        return default
+    v = table[key]
+    if integer and (isinstance(v, bool) or not isinstance(v, int)):
+        raise ConfigError(f"{where} = {v!r}: must be an integer")
+    _check_range(where, v, lo, hi, lo_open)
+    return v
+
+
+def _sign(table: dict[str, Any], where: str) -> int:
+    v = table.get("sign", 1)
+    if isinstance(v, bool) or v not in (-1, 1):
+        raise ConfigError(f"{where} = {v!r}: must be 1 or -1")
+    return int(v)
