@@ -12,6 +12,9 @@
  *   reply timer expired -> hs_bridge_bus_timeout(b)
  *   sent, no reply due  -> hs_bridge_bus_sent(b)
  *
+ * bus_rx must see only bytes from the servos, not the bridge's own echo
+ * (keep the RS-485 receiver off or RXEN clear while transmitting).
+ *
  * Exactly one bus transaction is in flight at a time; the HAL must finish it
  * (reply complete, timeout, or sent-without-reply) before asking for the next.
  * Motion packets go before telemetry reads, so telemetry never stalls motion.
@@ -22,20 +25,13 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "bridge_state.h" /* hs_bridge_t, hs_config_t: full types so callers can allocate them */
-
-/* One bus transaction for the HAL to carry out. */
-typedef struct {
-    const uint8_t *bytes;      /* complete instruction packet, FF FF .. checksum */
-    uint8_t len;
-    uint8_t baud;              /* Dynamixel baud value (bps = 2e6/(v+1)); the HAL reprograms UART1 if it differs */
-    bool expect_reply;         /* false: call hs_bridge_bus_sent() once the last stop bit has left (TXC) */
-    uint16_t reply_timeout_us; /* from end of transmission; derived from baud, return delay and reply length */
-} hs_bus_xfer_t;
+#include "bridge_state.h" /* hs_bridge_t, hs_config_t, hs_bus_xfer_t: full types so callers can allocate them */
 
 /* Defaults from protocol/spec.toml limits. */
 void hs_config_defaults(hs_config_t *cfg);
 /* EEPROM image with CRC: encode into buf (returns length), decode returns false on bad CRC/range. */
+#define HS_CONFIG_IMAGE_LEN(n_servos) (18u + (n_servos))
+#define HS_CONFIG_IMAGE_MAX HS_CONFIG_IMAGE_LEN(HS_MAX_SERVOS)
 uint8_t hs_config_serialize(const hs_config_t *cfg, uint8_t *buf, uint8_t max);
 bool hs_config_deserialize(hs_config_t *cfg, const uint8_t *buf, uint8_t len);
 

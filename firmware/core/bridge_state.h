@@ -1,0 +1,102 @@
+/* Full definitions of the bridge's state, so callers can allocate it
+ * statically. Only bridge.c looks inside; the HAL treats it as opaque. */
+#ifndef HS_BRIDGE_STATE_H
+#define HS_BRIDGE_STATE_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "dxl.h"
+#include "frame.h"
+#include "hs_proto.h"
+#include "watchdog.h"
+
+/* One bus transaction for the HAL to carry out. */
+typedef struct {
+    const uint8_t *bytes;      /* complete instruction packet, FF FF .. checksum */
+    uint8_t len;
+    uint8_t baud;              /* Dynamixel baud value (bps = 2e6/(v+1)); the HAL reprograms UART1 if it differs */
+    bool expect_reply;         /* false: call hs_bridge_bus_sent() once the last stop bit has left (TXC) */
+    uint16_t reply_timeout_us; /* from end of transmission; derived from baud, return delay and reply length */
+} hs_bus_xfer_t;
+
+/* The CONFIG message's fields, plus the servos' return delay (not settable
+ * over the link; factory 500 us) used to size reply timeouts. */
+typedef struct {
+    uint8_t bus_baud;
+    uint16_t watchdog_ms;
+    uint32_t telemetry_mask;       /* bit i = servo table index i */
+    uint16_t telemetry_period_ms;  /* 0: no background telemetry */
+    uint16_t joint_speed;
+    uint8_t n_joints;
+    uint8_t n_wheels;
+    uint8_t ids[HS_MAX_SERVOS];    /* joints first, then wheels */
+    uint16_t return_delay_us;
+} hs_config_t;
+
+/* Largest instruction the bridge builds: a full UPDATE, SYNC_WRITE L=4. */
+#define HS_BUS_TX_MAX (HS_DXL_OVERHEAD + 2u + 5u * HS_MAX_SERVOS)
+#define HS_PT_PARAMS_MAX 64u
+#define HS_HOST_TX_SIZE 160u
+
+typedef enum { HS_MOTION_JOINTS = 1, HS_MOTION_WHEELS, HS_MOTION_TORQUE, HS_MOTION_UPDATE } hs_motion_t;
+#define HS_MOTION_KINDS 4u
+
+typedef enum { HS_XFER_NONE = 0, HS_XFER_MOTION, HS_XFER_READ, HS_XFER_PT } hs_xfer_kind_t;
+
+typedef struct {
+    hs_config_t cfg;
+    hs_frame_decoder_t rx;
+    hs_watchdog_t watchdog;
+
+    /* Host TX: whole encoded frames, linear, compacted when the tail hits the end. */
+    uint8_t tx[HS_HOST_TX_SIZE];
+    uint8_t tx_head;
+    uint8_t tx_tail;
+    uint8_t tx_seq;
+
+    /* Latest commanded values; motion packets are built from them when the bus
+     * is free, so a waiting packet always carries the newest command. */
+    uint16_t goal[HS_MAX_JOINTS];
+    uint16_t joint_speed[HS_MAX_JOINTS];
+    uint16_t wheel_speed[HS_MAX_WHEELS];
+
+    /* Bus queue: each motion kind waits at most once, in order of arrival. */
+    uint8_t order[HS_MOTION_KINDS];
+    uint8_t n_order;
+    uint32_t joints_pending;   /* joint index mask */
+    bool joints_with_speed;
+    uint8_t wheels_pending;    /* wheel index mask */
+    uint32_t torque_pending;   /* servo index masks */
+    uint32_t torque_on;
+    uint32_t read_pending;     /* READ requests, servo index mask */
+    uint8_t telem_next;        /* background round-robin position */
+    bool telem_due;
+    uint16_t telem_ms;
+
+    uint8_t pt_pkt[HS_DXL_OVERHEAD + HS_PT_PARAMS_MAX];
+    uint8_t pt_len;
+    uint8_t pt_baud;
+    uint8_t pt_reply_len;
+    bool pt_pending;
+
+    /* The transaction in flight. */
+    hs_bus_xfer_t xfer;
+    uint8_t xfer_kind;         /* hs_xfer_kind_t */
+    uint8_t xfer_index;        /* servo index of a READ */
+    uint8_t bus_tx[HS_BUS_TX_MAX];
+    hs_dxl_parser_t bus_rx;
+
+    uint8_t flags;             /* HS_STATUS_* */
+    uint8_t reset_cause;
+    bool config_written;
+    uint32_t hal_overruns;
+    uint32_t servo_timeouts;
+    uint32_t servo_errors;
+    uint32_t failsafes;
+    uint32_t nacks;
+    uint32_t bus_stray;        /* bus bytes that belonged to no transaction */
+    uint32_t tx_dropped;       /* replies that found the host TX buffer full */
+} hs_bridge_t;
+
+#endif

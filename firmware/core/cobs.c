@@ -1,0 +1,73 @@
+#include "cobs.h"
+
+void hs_cobs_enc_begin(hs_cobs_enc_t *e, uint8_t *out, uint8_t max)
+{
+    e->out = out;
+    e->max = max;
+    e->code_pos = 0;
+    e->pos = 1;
+    e->overflow = max < 2;
+}
+
+static void close_block(hs_cobs_enc_t *e)
+{
+    e->out[e->code_pos] = (uint8_t)(e->pos - e->code_pos);
+    e->code_pos = e->pos++;
+}
+
+void hs_cobs_enc_put(hs_cobs_enc_t *e, uint8_t byte)
+{
+    if (e->overflow)
+        return;
+    if (e->pos >= e->max - 1u) { /* keep room for the delimiter */
+        e->overflow = true;
+        return;
+    }
+    if (byte == 0) {
+        close_block(e);
+        return;
+    }
+    e->out[e->pos++] = byte;
+    if (e->pos - e->code_pos == 0xFF) {
+        if (e->pos >= e->max - 1u) {
+            e->overflow = true;
+            return;
+        }
+        close_block(e);
+    }
+}
+
+uint8_t hs_cobs_enc_end(hs_cobs_enc_t *e)
+{
+    if (e->overflow)
+        return 0;
+    e->out[e->code_pos] = (uint8_t)(e->pos - e->code_pos);
+    e->out[e->pos++] = 0x00;
+    return e->pos;
+}
+
+void hs_cobs_dec_reset(hs_cobs_dec_t *d)
+{
+    d->left = 0;
+    d->zero = false;
+}
+
+uint8_t hs_cobs_dec_put(hs_cobs_dec_t *d, uint8_t byte, uint8_t out[2])
+{
+    uint8_t n = 0;
+    if (d->left) {
+        out[n++] = byte;
+        d->left--;
+        return n;
+    }
+    if (d->zero)
+        out[n++] = 0x00;
+    d->left = (uint8_t)(byte - 1u);
+    d->zero = byte != 0xFF;
+    return n;
+}
+
+bool hs_cobs_dec_complete(const hs_cobs_dec_t *d)
+{
+    return d->left == 0;
+}
