@@ -1,0 +1,432 @@
+/* Board harness on libsimavr; see harness.h. */
+#include "harness.h"
+
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <simavr/avr_ioport.h>
+#include <simavr/avr_uart.h>
+#include <simavr/sim_avr.h>
+#include <simavr/sim_elf.h>
+
+#define EV_CAP 65536u
+#define EV_SLACK 256u /* stop with HS_STOP_FULL this close to full */
+#define INJ_CAP 4096u
+#define MAX_PINS 8
+
+/* ATmega128 data-space addresses (datasheet register summary). */
+static const uint16_t R_UCSRA[2] = {0x2B, 0x9B};
+static const uint16_t R_UCSRB[2] = {0x2A, 0x9A};
+static const uint16_t R_UBRRL[2] = {0x29, 0x99};
+static const uint16_t R_UBRRH[2] = {0x90, 0x98};
+#define BIT_U2X 1
+#define BIT_RXEN 4
+#define BIT_TXEN 3
+
+typedef struct {
+    uint64_t at; /* earliest start cycle, 0 = when the line is free */
+    uint32_t cpb;
+    uint16_t val;
+} inj_entry_t;
+
+typedef struct {
+    struct hs_sim *s;
+    int uart;
+    inj_entry_t q[INJ_CAP];
+    uint32_t head, count;
+    uint64_t free_at; /* the previous byte's stop bit has left by then */
+    int armed;
+    uint32_t dropped;
+    avr_irq_t *input;
+} inj_t;
+
+typedef struct {
+    struct hs_sim *s;
+    char port;
+    int bit;
+    uint32_t tag;
+    int level;
+} pin_t;
+
+struct hs_sim {
+    avr_t *avr;
+    elf_firmware_t fw;
+    uint64_t base, last_raw;
+    hs_sim_event_t ev[EV_CAP];
+    uint32_t ev_head, ev_count;
+    uint32_t stop_mask, stop_hit;
+    inj_t inj[2];
+    pin_t pins[MAX_PINS];
+    int n_pins;
+    uint32_t resets;
+    int need_rearm, dead;
+    void (*core_reset)(avr_t *);
+    char error[320];
+};
+
+/* simavr's logger has no user pointer; the last message is kept per process. */
+static char last_log[256];
+
+static void quiet_logger(avr_t *avr, const int level, const char *fmt, va_list ap)
+{
+    (void)avr;
+    if (level <= LOG_WARNING)
+        vsnprintf(last_log, sizeof last_log, fmt, ap);
+}
+
+static uint64_t sim_now(hs_sim_t *s)
+{
+    uint64_t raw = s->avr->cycle;
+    if (raw < s->last_raw) /* a reset restarted simavr's count */
+        s->base += s->last_raw;
+    s->last_raw = raw;
+    return s->base + raw;
+}
+
+static void record(hs_sim_t *s, uint8_t kind, uint16_t value, uint32_t aux)
+{
+    if (s->ev_count == EV_CAP) /* cannot happen while run() honours EV_SLACK */
+        return;
+    hs_sim_event_t *e = &s->ev[(s->ev_head + s->ev_count) % EV_CAP];
+    e->cycle = sim_now(s);
+    e->kind = kind;
+    e->value = value;
+    e->aux = aux;
+    s->ev_count++;
+    if (s->stop_mask & (1u << kind))
+        s->stop_hit = 1;
+}
+
+double hs_sim_uart_bps(const hs_sim_t *s, int uart)
+{
+    const uint8_t *d = s->avr->data;
+    unsigned ubrr = d[R_UBRRL[uart]] | ((d[R_UBRRH[uart]] & 0x0F) << 8);
+    unsigned div = (d[R_UCSRA[uart]] & (1u << BIT_U2X)) ? 8u : 16u;
+    return (double)s->avr->frequency / (div * (ubrr + 1u));
+}
+
+int hs_sim_uart_enabled(const hs_sim_t *s, int uart)
+{
+    uint8_t b = s->avr->data[R_UCSRB[uart]];
+    return ((b >> BIT_RXEN) & 1) | (((b >> BIT_TXEN) & 1) << 1);
+}
+
+static void on_host_tx(avr_irq_t *irq, uint32_t value, void *param)
+{
+    hs_sim_t *s = param;
+    (void)irq;
+    record(s, HS_EV_HOST_TX, value & 0xFF, (uint32_t)hs_sim_uart_bps(s, 0));
+}
+
+static void on_bus_tx(avr_irq_t *irq, uint32_t value, void *param)
+{
+    hs_sim_t *s = param;
+    (void)irq;
+    record(s, HS_EV_BUS_TX, value & 0xFF, (uint32_t)hs_sim_uart_bps(s, 1));
+}
+
+static void on_pin(avr_irq_t *irq, uint32_t value, void *param)
+{
+    pin_t *p = param;
+    (void)irq;
+    int level = value ? 1 : 0;
+    if (level == p->level)
+        return;
+    p->level = level;
+    record(p->s, HS_EV_PIN, (uint16_t)level, p->tag);
+}
+
+static void arm(inj_t *q);
+
+static avr_cycle_count_t inj_fire(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    inj_t *q = param;
+    hs_sim_t *s = q->s;
+    (void)avr;
+    uint64_t now = sim_now(s);
+    if (q->count == 0) {
+        q->armed = 0;
+        return 0;
+    }
+    inj_entry_t *e = &q->q[q->head];
+    uint64_t due = e->at > q->free_at ? e->at : q->free_at;
+    if (due > now)
+        return when + (due - now);
+    if (!(s->avr->data[R_UCSRB[q->uart]] & (1u << BIT_RXEN))) {
+        q->dropped++; /* the real receiver ignores a line it has not enabled */
+    } else {
+        avr_raise_irq(q->input, e->val);
+        if (q->uart == 1)
+            record(s, HS_EV_BUS_RX, e->val & 0xFF, e->val & 0xFF00);
+    }
+    q->free_at = now + e->cpb;
+    q->head = (q->head + 1) % INJ_CAP;
+    q->count--;
+    if (q->count == 0) {
+        q->armed = 0;
+        return 0;
+    }
+    e = &q->q[q->head];
+    due = e->at > q->free_at ? e->at : q->free_at;
+    return when + (due > now ? due - now : 1);
+}
+
+static void arm(inj_t *q)
+{
+    if (q->armed || q->count == 0)
+        return;
+    hs_sim_t *s = q->s;
+    uint64_t now = sim_now(s);
+    inj_entry_t *e = &q->q[q->head];
+    uint64_t due = e->at > q->free_at ? e->at : q->free_at;
+    avr_cycle_timer_register(s->avr, due > now ? due - now : 1, inj_fire, q);
+    q->armed = 1;
+}
+
+static void clear_uart_flags(avr_t *avr)
+{
+    for (char u = '0'; u <= '1'; u++) {
+        uint32_t f = 0;
+        avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS(u), &f);
+        f &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
+        avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS(u), &f);
+    }
+}
+
+/* The core reset hook has no user pointer either; few boards live at once. */
+#define MAX_BOARDS 64
+static hs_sim_t *boards[MAX_BOARDS];
+
+static void on_reset(avr_t *avr)
+{
+    for (int i = 0; i < MAX_BOARDS; i++) {
+        hs_sim_t *s = boards[i];
+        if (!s || s->avr != avr)
+            continue;
+        if (s->core_reset)
+            s->core_reset(avr);
+        s->resets++;
+        /* cycle timers are cleared after this hook runs: re-arm from run() */
+        s->need_rearm = 1;
+        record(s, HS_EV_RESET, 0, 0);
+    }
+}
+
+static void rearm(hs_sim_t *s)
+{
+    s->need_rearm = 0;
+    clear_uart_flags(s->avr);
+    for (int u = 0; u < 2; u++) {
+        s->inj[u].armed = 0;
+        s->inj[u].free_at = 0;
+        arm(&s->inj[u]);
+    }
+}
+
+/* Sleeping is simulated time only: never usleep() in the host. */
+static void no_sleep(avr_t *avr, avr_cycle_count_t how_long)
+{
+    (void)avr;
+    (void)how_long;
+}
+
+hs_sim_t *hs_sim_new(const char *elf_path, uint32_t freq_hz, char *err, int err_len)
+{
+    avr_global_logger_set(quiet_logger);
+    int slot = -1;
+    for (int i = 0; i < MAX_BOARDS && slot < 0; i++)
+        if (!boards[i])
+            slot = i;
+    if (slot < 0) {
+        snprintf(err, (size_t)err_len, "more than %d boards alive", MAX_BOARDS);
+        return NULL;
+    }
+    hs_sim_t *s = calloc(1, sizeof *s);
+    if (!s) {
+        snprintf(err, (size_t)err_len, "out of memory");
+        return NULL;
+    }
+    if (elf_read_firmware(elf_path, &s->fw) != 0) {
+        snprintf(err, (size_t)err_len, "cannot read ELF %s", elf_path);
+        free(s);
+        return NULL;
+    }
+    if (s->fw.mmcu[0] && strcmp(s->fw.mmcu, "atmega128") != 0) {
+        snprintf(err, (size_t)err_len, "%s is built for %s, not atmega128", elf_path, s->fw.mmcu);
+        free(s);
+        return NULL;
+    }
+    s->avr = avr_make_mcu_by_name("atmega128");
+    if (!s->avr) {
+        snprintf(err, (size_t)err_len, "simavr has no atmega128 core");
+        free(s);
+        return NULL;
+    }
+    avr_init(s->avr);
+    s->fw.frequency = freq_hz;
+    avr_load_firmware(s->avr, &s->fw);
+    s->avr->sleep = no_sleep;
+    s->avr->log = LOG_NONE;
+    clear_uart_flags(s->avr);
+
+    avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_host_tx, s);
+    avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('1'), UART_IRQ_OUTPUT), on_bus_tx, s);
+    for (int u = 0; u < 2; u++) {
+        s->inj[u].s = s;
+        s->inj[u].uart = u;
+        s->inj[u].input = avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0' + u), UART_IRQ_INPUT);
+    }
+    s->core_reset = s->avr->reset;
+    s->avr->reset = on_reset;
+    boards[slot] = s;
+    return s;
+}
+
+void hs_sim_free(hs_sim_t *s)
+{
+    if (!s)
+        return;
+    for (int i = 0; i < MAX_BOARDS; i++)
+        if (boards[i] == s)
+            boards[i] = NULL;
+    if (!s->dead)
+        avr_terminate(s->avr);
+    free(s->avr);
+    free(s);
+}
+
+uint64_t hs_sim_cycle(const hs_sim_t *s) { return s->base + s->avr->cycle; }
+uint32_t hs_sim_frequency(const hs_sim_t *s) { return s->avr->frequency; }
+const char *hs_sim_error(const hs_sim_t *s) { return s->error; }
+uint32_t hs_sim_resets(const hs_sim_t *s) { return s->resets; }
+uint32_t hs_sim_pc(const hs_sim_t *s) { return s->avr->pc; }
+
+uint8_t hs_sim_peek(const hs_sim_t *s, uint16_t data_addr)
+{
+    return data_addr <= s->avr->ramend ? s->avr->data[data_addr] : 0;
+}
+
+static avr_cycle_count_t limit_fire(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)avr;
+    (void)when;
+    (void)param;
+    return 0; /* only bounds simavr's sleep so run() stops on time */
+}
+
+int hs_sim_run(hs_sim_t *s, uint64_t until_cycle, uint32_t stop_mask)
+{
+    if (s->dead)
+        return s->dead;
+    s->stop_mask = stop_mask;
+    s->stop_hit = 0;
+    uint64_t now = sim_now(s);
+    if (until_cycle > now) {
+        avr_cycle_timer_cancel(s->avr, limit_fire, s);
+        avr_cycle_timer_register(s->avr, until_cycle - now, limit_fire, s);
+    }
+    for (;;) {
+        if (sim_now(s) >= until_cycle)
+            return HS_STOP_LIMIT;
+        int state = avr_run(s->avr);
+        if (s->need_rearm) {
+            sim_now(s);
+            rearm(s);
+            now = sim_now(s);
+            if (until_cycle > now)
+                avr_cycle_timer_register(s->avr, until_cycle - now, limit_fire, s);
+        }
+        if (state == cpu_Done) {
+            /* simavr has already torn the core down (avr_terminate) */
+            snprintf(s->error, sizeof s->error, "firmware stopped: sleep with interrupts disabled");
+            s->dead = HS_STOP_DONE;
+            return HS_STOP_DONE;
+        }
+        if (state == cpu_Crashed) {
+            snprintf(s->error, sizeof s->error, "simavr crash at pc 0x%05x: %s", (unsigned)s->avr->pc, last_log);
+            s->dead = HS_STOP_CRASHED;
+            return HS_STOP_CRASHED;
+        }
+        if (s->stop_hit)
+            return HS_STOP_EVENT;
+        if (s->ev_count >= EV_CAP - EV_SLACK)
+            return HS_STOP_FULL;
+    }
+}
+
+int hs_sim_watch_pin(hs_sim_t *s, char port, int bit, uint32_t tag)
+{
+    if (s->n_pins == MAX_PINS || bit < 0 || bit > 7)
+        return -1;
+    avr_irq_t *irq = avr_io_getirq(s->avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit);
+    if (!irq)
+        return -1;
+    pin_t *p = &s->pins[s->n_pins++];
+    p->s = s;
+    p->port = port;
+    p->bit = bit;
+    p->tag = tag;
+    p->level = hs_sim_pin_level(s, port, bit);
+    avr_irq_register_notify(irq, on_pin, p);
+    return 0;
+}
+
+int hs_sim_pin_level(const hs_sim_t *s, char port, int bit)
+{
+    avr_ioport_state_t st;
+    if (avr_ioctl(s->avr, AVR_IOCTL_IOPORT_GETSTATE(port), &st) != 0)
+        return -1;
+    return (st.ddr >> bit) & 1 ? (st.port >> bit) & 1 : (st.pin >> bit) & 1;
+}
+
+int hs_sim_inject(hs_sim_t *s, int uart, uint64_t at_cycle, uint32_t cycles_per_byte,
+                  const uint8_t *bytes, int n, uint16_t flags)
+{
+    if (uart < 0 || uart > 1 || s->dead)
+        return 0;
+    inj_t *q = &s->inj[uart];
+    int i;
+    for (i = 0; i < n && q->count < INJ_CAP; i++) {
+        inj_entry_t *e = &q->q[(q->head + q->count) % INJ_CAP];
+        e->at = at_cycle ? at_cycle + (uint64_t)i * cycles_per_byte : 0;
+        e->cpb = cycles_per_byte;
+        e->val = (uint16_t)(bytes[i] | (flags & 0xFF00));
+        q->count++;
+    }
+    arm(q);
+    return i;
+}
+
+int hs_sim_inject_pending(const hs_sim_t *s, int uart)
+{
+    return (uart == 0 || uart == 1) ? (int)s->inj[uart].count : 0;
+}
+
+uint32_t hs_sim_rx_dropped(const hs_sim_t *s, int uart)
+{
+    return (uart == 0 || uart == 1) ? s->inj[uart].dropped : 0;
+}
+
+int hs_sim_drain(hs_sim_t *s, hs_sim_event_t *out, int max)
+{
+    int n = 0;
+    while (n < max && s->ev_count) {
+        out[n++] = s->ev[s->ev_head];
+        s->ev_head = (s->ev_head + 1) % EV_CAP;
+        s->ev_count--;
+    }
+    return n;
+}
+
+void hs_sim_force_hang(hs_sim_t *s, int keep_interrupts)
+{
+    /* rjmp .-2 (0xCFFF) in the last flash word, which the firmware never uses */
+    avr_flashaddr_t at = s->avr->flashend - 1;
+    s->avr->flash[at] = 0xFF;
+    s->avr->flash[at + 1] = 0xCF;
+    s->avr->pc = at;
+    if (!keep_interrupts)
+        s->avr->sreg[S_I] = 0;
+}

@@ -1,0 +1,81 @@
+/* Board harness on libsimavr: the real ELF on an ATmega128, its two UARTs and
+ * watched pins connected to bounded buffers that the host side drains.
+ *
+ * Everything runs inside hs_sim_run() without calling back into the caller:
+ * the caller queues bytes to inject, runs to a cycle, and drains the events
+ * (UART output bytes, pin edges, resets) that were recorded with their cycle.
+ * Cycles are counted monotonically across watchdog resets.
+ * This header is parsed by cffi (helisnake/sim/harness_build.py): plain C,
+ * no preprocessor beyond the include guard.
+ */
+#ifndef HS_SIM_HARNESS_H
+#define HS_SIM_HARNESS_H
+
+#include <stdint.h>
+
+typedef struct hs_sim hs_sim_t;
+
+enum {
+    HS_EV_HOST_TX = 1, /* firmware wrote UDR0: value = byte, aux = UART0 bps */
+    HS_EV_BUS_TX = 2,  /* firmware wrote UDR1: value = byte, aux = UART1 bps */
+    HS_EV_PIN = 3,     /* watched pin changed: value = level, aux = pin tag */
+    HS_EV_RESET = 4,   /* the core was reset (watchdog) */
+    HS_EV_BUS_RX = 5   /* a byte was delivered to UART1 RX: value = byte, aux = flags */
+};
+
+typedef struct {
+    uint64_t cycle;
+    uint32_t aux;
+    uint16_t value;
+    uint8_t kind;
+} hs_sim_event_t;
+
+/* Why hs_sim_run() returned (bit set). */
+enum {
+    HS_STOP_LIMIT = 0x01,   /* reached the cycle limit */
+    HS_STOP_EVENT = 0x02,   /* an event kind in stop_mask was recorded */
+    HS_STOP_FULL = 0x04,    /* the event buffer is nearly full: drain it */
+    HS_STOP_DONE = 0x08,    /* firmware stopped (sleep with interrupts off) */
+    HS_STOP_CRASHED = 0x10  /* simavr reported a crash; see hs_sim_error() */
+};
+
+/* stop_mask bits: 1 << HS_EV_*. */
+
+/* Loads elf_path (must carry or be given the atmega128 at freq_hz). Returns NULL
+ * and a message in err on failure. */
+hs_sim_t *hs_sim_new(const char *elf_path, uint32_t freq_hz, char *err, int err_len);
+void hs_sim_free(hs_sim_t *s);
+
+uint64_t hs_sim_cycle(const hs_sim_t *s);
+uint32_t hs_sim_frequency(const hs_sim_t *s);
+int hs_sim_run(hs_sim_t *s, uint64_t until_cycle, uint32_t stop_mask);
+const char *hs_sim_error(const hs_sim_t *s);
+
+/* Record edges of pin `bit` of port letter `port` ('A'..'G') as HS_EV_PIN with aux = tag. */
+int hs_sim_watch_pin(hs_sim_t *s, char port, int bit, uint32_t tag);
+int hs_sim_pin_level(const hs_sim_t *s, char port, int bit);
+
+/* Bytes for UART n (0 host, 1 bus), delivered one per cycles_per_byte starting
+ * no earlier than at_cycle (0: as soon as possible). flags 0x8000 marks a
+ * framing error (baud mismatch). Returns how many fit in the bounded queue. */
+int hs_sim_inject(hs_sim_t *s, int uart, uint64_t at_cycle, uint32_t cycles_per_byte,
+                  const uint8_t *bytes, int n, uint16_t flags);
+int hs_sim_inject_pending(const hs_sim_t *s, int uart);
+/* Bytes dropped because the receiver was disabled (RXEN clear) when they arrived. */
+uint32_t hs_sim_rx_dropped(const hs_sim_t *s, int uart);
+
+/* The configured line rate of UART n from UBRRn, U2Xn (bit/s), and RXEN/TXEN. */
+double hs_sim_uart_bps(const hs_sim_t *s, int uart);
+int hs_sim_uart_enabled(const hs_sim_t *s, int uart);
+
+int hs_sim_drain(hs_sim_t *s, hs_sim_event_t *out, int max);
+
+/* Fault injection: park the CPU in an endless loop in unused flash, as a hung
+ * main loop would be. Interrupts stay as they were when keep_interrupts. */
+void hs_sim_force_hang(hs_sim_t *s, int keep_interrupts);
+uint32_t hs_sim_resets(const hs_sim_t *s);
+
+uint8_t hs_sim_peek(const hs_sim_t *s, uint16_t data_addr);
+uint32_t hs_sim_pc(const hs_sim_t *s);
+
+#endif

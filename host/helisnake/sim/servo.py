@@ -1,0 +1,361 @@
+"""Virtual Dynamixel Protocol 1.0 servos: DX-117 (joints) and RX-28 (wheels).
+
+A servo is its control table plus a motion model, advanced by an explicit dt so
+that it runs under any clock (simavr cycles, a virtual clock, real time). It
+answers decoded instruction packets with status packets; framing, timing and
+baud matching live in :mod:`helisnake.sim.bus`.
+
+Behaviour follows the ROBOTIS e-manual for the AX/RX/DX generation:
+- writes to read-only or non-existent addresses, and out-of-range values, get
+  the range error bit (0x08) and change nothing;
+- a goal outside [CW, CCW] angle limit gets the angle-limit bit (0x02) and the
+  servo stops at the limit;
+- wheel mode (both angle limits 0) exists on the RX-28 only. A DX-117 stores
+  the zero limits like any others, so every goal is then out of range: it drives
+  to 0 and reports angle-limit errors;
+- errors named in the Shutdown register (default overheating and overload)
+  switch torque off, as the real servo does;
+- writing Goal Position or Moving Speed enables torque.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+# Instructions
+PING, READ, WRITE, REG_WRITE, ACTION, RESET, SYNC_WRITE = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x83
+BROADCAST_ID = 0xFE
+
+# Error bits
+ERR_VOLTAGE, ERR_ANGLE, ERR_OVERHEAT, ERR_RANGE = 0x01, 0x02, 0x04, 0x08
+ERR_CHECKSUM, ERR_OVERLOAD, ERR_INSTRUCTION = 0x10, 0x20, 0x40
+
+# Control table addresses
+MODEL, FIRMWARE, ID, BAUD, RETURN_DELAY = 0, 2, 3, 4, 5
+CW_LIMIT, CCW_LIMIT = 6, 8
+TEMP_LIMIT, MIN_VOLTAGE, MAX_VOLTAGE, MAX_TORQUE = 11, 12, 13, 14
+STATUS_RETURN_LEVEL, ALARM_LED, SHUTDOWN = 16, 17, 18
+TORQUE_ENABLE, LED = 24, 25
+CW_MARGIN, CCW_MARGIN, CW_SLOPE, CCW_SLOPE = 26, 27, 28, 29
+GOAL_POSITION, MOVING_SPEED, TORQUE_LIMIT = 30, 32, 34
+PRESENT_POSITION, PRESENT_SPEED, PRESENT_LOAD = 36, 38, 40
+PRESENT_VOLTAGE, PRESENT_TEMPERATURE, REGISTERED, MOVING, LOCK, PUNCH = 42, 43, 44, 46, 47, 48
+TABLE_SIZE = 50
+EEPROM_END = 19  # addresses below this are EEPROM; Lock (47) = 1 makes them read-only
+
+MODEL_DX117 = 117
+MODEL_RX28 = 28
+
+# (address, width, writable, max value or None)
+_REGISTERS: dict[int, tuple[int, bool, int | None]] = {
+    MODEL: (2, False, None), FIRMWARE: (1, False, None), ID: (1, True, 253),
+    BAUD: (1, True, 254), RETURN_DELAY: (1, True, 254),
+    CW_LIMIT: (2, True, 1023), CCW_LIMIT: (2, True, 1023),
+    TEMP_LIMIT: (1, True, 150), MIN_VOLTAGE: (1, True, 250), MAX_VOLTAGE: (1, True, 250),
+    MAX_TORQUE: (2, True, 1023), STATUS_RETURN_LEVEL: (1, True, 2),
+    ALARM_LED: (1, True, 127), SHUTDOWN: (1, True, 127),
+    TORQUE_ENABLE: (1, True, 1), LED: (1, True, 1),
+    CW_MARGIN: (1, True, 254), CCW_MARGIN: (1, True, 254),
+    CW_SLOPE: (1, True, 254), CCW_SLOPE: (1, True, 254),
+    GOAL_POSITION: (2, True, 1023), MOVING_SPEED: (2, True, 2047), TORQUE_LIMIT: (2, True, 1023),
+    PRESENT_POSITION: (2, False, None), PRESENT_SPEED: (2, False, None),
+    PRESENT_LOAD: (2, False, None), PRESENT_VOLTAGE: (1, False, None),
+    PRESENT_TEMPERATURE: (1, False, None), REGISTERED: (1, False, None),
+    MOVING: (1, False, None), LOCK: (1, True, 1), PUNCH: (2, True, 1023),
+}
+# byte address -> (register start, byte offset)
+_BYTE_OWNER = {a + i: (a, i) for a, (w, _, _) in _REGISTERS.items() for i in range(w)}
+
+POSITION_UNITS = 1024           # 0..1023 over 300 degrees
+RAD_PER_POSITION = math.radians(300.0) / 1023.0
+RPM_PER_SPEED_UNIT = 0.111
+NO_LOAD_RPM = 85.0              # at 18.5 V
+STALL_TORQUE_NM = 3.7
+
+
+def baud_bps(value: int) -> float:
+    """Dynamixel baud register value to bit/s."""
+    return 2_000_000.0 / (value + 1)
+
+
+def signbit10(magnitude: float) -> int:
+    """Signed quantity to the Dynamixel 0..2047 form: bit 10 set for CW (negative)."""
+    m = min(1023, int(round(abs(magnitude))))
+    return m | 0x400 if magnitude < 0 and m else m
+
+
+def from_signbit10(value: int) -> int:
+    return -(value & 0x3FF) if value & 0x400 else value & 0x3FF
+
+
+@dataclass
+class Faults:
+    """Injected faults. `silent` drops every reply; `error_bits` are ORed into every status."""
+    silent: bool = False
+    error_bits: int = 0
+    corrupt_checksum: bool = False
+
+
+@dataclass
+class VirtualServo:
+    """One servo. `supply_v`, `temperature_c` and `external_load` (fraction of stall
+    torque, + = CCW) are the environment; a plant may set `external_load`."""
+    servo_id: int
+    model: int = MODEL_DX117
+    baud: int = 34
+    supply_v: float = 16.0
+    temperature_c: float = 32.0
+    external_load: float = 0.0
+    faults: Faults = field(default_factory=Faults)
+
+    def __post_init__(self) -> None:
+        if self.model not in (MODEL_DX117, MODEL_RX28):
+            raise ValueError(f"model {self.model}: only DX-117 (117) and RX-28 (28) are modelled")
+        if not 0 <= self.servo_id <= 253:
+            raise ValueError(f"servo id {self.servo_id} outside 0..253")
+        self.table = bytearray(TABLE_SIZE)
+        self._factory(self.servo_id, self.baud)
+        self.position = 512.0       # position units, float for smooth integration
+        self.speed = 0.0            # signed speed units (+ = CCW)
+        self._put(GOAL_POSITION, 512)  # at power-up the goal is the present position
+        self._registered: list[tuple[int, bytes]] = []
+        self._latched = 0           # shutdown errors, held until torque is re-enabled
+        self._sync()
+
+    # --- control table -------------------------------------------------
+    def _factory(self, servo_id: int, baud: int) -> None:
+        t = self.table
+        t[:] = bytes(TABLE_SIZE)
+        self._put(MODEL, self.model)
+        t[FIRMWARE] = 0x18 if self.model == MODEL_RX28 else 0x12
+        t[ID] = servo_id
+        t[BAUD] = baud
+        t[RETURN_DELAY] = 250
+        self._put(CW_LIMIT, 0)
+        self._put(CCW_LIMIT, 1023)
+        t[TEMP_LIMIT] = 80
+        t[MIN_VOLTAGE], t[MAX_VOLTAGE] = 60, 190
+        self._put(MAX_TORQUE, 1023)
+        t[STATUS_RETURN_LEVEL] = 2
+        t[ALARM_LED] = t[SHUTDOWN] = 0x24
+        t[CW_MARGIN] = t[CCW_MARGIN] = 1
+        t[CW_SLOPE] = t[CCW_SLOPE] = 32
+        self._put(TORQUE_LIMIT, 1023)
+        self._put(PUNCH, 32)
+
+    def _put(self, addr: int, value: int) -> None:
+        width = _REGISTERS[addr][0]
+        self.table[addr:addr + width] = int(value).to_bytes(width, "little")
+
+    def get(self, addr: int) -> int:
+        """Value of the register starting at addr."""
+        width = _REGISTERS[addr][0]
+        return int.from_bytes(self.table[addr:addr + width], "little")
+
+    @property
+    def id(self) -> int:
+        return self.table[ID]
+
+    @property
+    def bps(self) -> float:
+        return baud_bps(self.table[BAUD])
+
+    @property
+    def return_delay_s(self) -> float:
+        return self.table[RETURN_DELAY] * 2e-6
+
+    @property
+    def status_return_level(self) -> int:
+        return self.table[STATUS_RETURN_LEVEL]
+
+    @property
+    def wheel_mode(self) -> bool:
+        return (self.model == MODEL_RX28 and self.get(CW_LIMIT) == 0 and self.get(CCW_LIMIT) == 0)
+
+    @property
+    def torque_enabled(self) -> bool:
+        return bool(self.table[TORQUE_ENABLE])
+
+    @property
+    def angle_rad(self) -> float:
+        """Present angle from the centre (512), radians, + = CCW."""
+        return (self.position - 512.0) * RAD_PER_POSITION
+
+    @property
+    def speed_rad_s(self) -> float:
+        """Present output speed, rad/s, + = CCW."""
+        return self.speed * RPM_PER_SPEED_UNIT * 2 * math.pi / 60.0
+
+    # --- alarms ----------------------------------------------------------
+    def alarm_bits(self) -> int:
+        t = self.table
+        bits = self.faults.error_bits | self._latched
+        if not t[MIN_VOLTAGE] <= self.supply_v * 10 <= t[MAX_VOLTAGE]:
+            bits |= ERR_VOLTAGE
+        if self.temperature_c > t[TEMP_LIMIT]:
+            bits |= ERR_OVERHEAT
+        if self.torque_enabled and abs(self.external_load) * 1023 > self.get(TORQUE_LIMIT):
+            bits |= ERR_OVERLOAD
+        return bits
+
+    def _shutdown_check(self) -> None:
+        tripped = self.alarm_bits() & self.table[SHUTDOWN]
+        if tripped:
+            self._latched |= tripped
+            self.table[TORQUE_ENABLE] = 0
+
+    # --- writes ------------------------------------------------------------
+    def _write(self, addr: int, data: bytes) -> int:
+        """Apply a WRITE; returns the error bits for it (nothing changes on a range error)."""
+        if not data or addr + len(data) > TABLE_SIZE:
+            return ERR_RANGE
+        image = bytearray(self.table)
+        image[addr:addr + len(data)] = data
+        touched = set()
+        for a in range(addr, addr + len(data)):
+            owner = _BYTE_OWNER.get(a)
+            if owner is None:
+                return ERR_RANGE
+            touched.add(owner[0])
+        for reg in touched:
+            width, writable, vmax = _REGISTERS[reg]
+            value = int.from_bytes(image[reg:reg + width], "little")
+            if not writable or (self.table[LOCK] and reg < EEPROM_END):
+                return ERR_RANGE
+            if vmax is not None and value > vmax:
+                return ERR_RANGE
+        wheel = (self.model == MODEL_RX28 and int.from_bytes(image[CW_LIMIT:CW_LIMIT + 2], "little") == 0
+                 and int.from_bytes(image[CCW_LIMIT:CCW_LIMIT + 2], "little") == 0)
+        if MOVING_SPEED in touched and not wheel and int.from_bytes(image[32:34], "little") > 1023:
+            return ERR_RANGE
+        self.table[:] = image
+        err = 0
+        if TORQUE_ENABLE in touched and image[TORQUE_ENABLE]:
+            self._latched = 0
+        if GOAL_POSITION in touched or MOVING_SPEED in touched:
+            self.table[TORQUE_ENABLE] = 1
+        if GOAL_POSITION in touched and not self.wheel_mode:
+            if not self.get(CW_LIMIT) <= self.get(GOAL_POSITION) <= self.get(CCW_LIMIT):
+                err |= ERR_ANGLE
+        self._shutdown_check()
+        return err
+
+    # --- instruction handling ---------------------------------------------
+    def handle(self, instruction: int, params: bytes, broadcast: bool = False) -> bytes | None:
+        """Execute one decoded instruction; returns the status packet to send, or None."""
+        err = 0
+        data = b""
+        reply_id = self.id   # a status answers with the id it was addressed to
+        replies_at = 2  # status return level needed for a reply
+        if instruction == PING:
+            replies_at = 0
+        elif instruction == READ:
+            replies_at = 1
+            if len(params) != 2:
+                err = ERR_INSTRUCTION
+            else:
+                addr, n = params
+                if addr + n > TABLE_SIZE or n == 0:
+                    err = ERR_RANGE
+                else:
+                    data = bytes(self.table[addr:addr + n])
+        elif instruction == WRITE:
+            err = self._write(params[0], params[1:]) if len(params) >= 2 else ERR_INSTRUCTION
+        elif instruction == REG_WRITE:
+            if len(params) >= 2:
+                self._registered = [(params[0], bytes(params[1:]))]
+                self.table[REGISTERED] = 1
+            else:
+                err = ERR_INSTRUCTION
+        elif instruction == ACTION:
+            if self.table[REGISTERED]:
+                for addr, d in self._registered:
+                    err |= self._write(addr, d)
+                self._registered = []
+                self.table[REGISTERED] = 0
+            else:
+                err = ERR_INSTRUCTION
+        elif instruction == RESET:
+            reply = None if broadcast or self.faults.silent else self.status(servo_id=reply_id)
+            self._factory(1, 34)  # factory reset: id 1, 57142 bps; the reply went out first
+            self._put(GOAL_POSITION, int(round(self.position)) % POSITION_UNITS)
+            self._sync()
+            return reply
+        else:
+            err = ERR_INSTRUCTION
+        if broadcast or self.faults.silent:
+            return None
+        if self.status_return_level < replies_at:
+            return None
+        return self.status(err, data, reply_id)
+
+    def status(self, err: int = 0, data: bytes = b"", servo_id: int | None = None) -> bytes:
+        sid = self.id if servo_id is None else servo_id
+        body = bytes([sid, len(data) + 2, (err | self.alarm_bits()) & 0x7F]) + data
+        chk = (~sum(body)) & 0xFF
+        if self.faults.corrupt_checksum:
+            chk ^= 0xFF
+        return b"\xff\xff" + body + bytes([chk])
+
+    # --- motion ------------------------------------------------------------
+    def max_speed_units(self) -> float:
+        """No-load speed at the present supply, in 0.111 rpm units."""
+        return NO_LOAD_RPM * min(self.supply_v, 18.5) / 18.5 / RPM_PER_SPEED_UNIT
+
+    def step(self, dt: float) -> None:
+        """Advance the motion model by dt seconds."""
+        if dt <= 0:
+            return
+        self._shutdown_check()
+        vmax = self.max_speed_units()
+        if not self.torque_enabled:
+            self.speed = 0.0
+        elif self.wheel_mode:
+            cmd = from_signbit10(self.get(MOVING_SPEED))   # + = CCW
+            self.speed = max(-vmax, min(vmax, float(cmd)))
+            self.position = (self.position + self._units_per_s(self.speed) * dt) % POSITION_UNITS
+        else:
+            lo, hi = self.get(CW_LIMIT), self.get(CCW_LIMIT)
+            goal = min(max(self.get(GOAL_POSITION), lo), hi)
+            limit = self.get(MOVING_SPEED) & 0x3FF
+            v = min(float(limit), vmax) if limit else vmax
+            err = goal - self.position
+            stride = self._units_per_s(v) * dt
+            if abs(err) <= stride:
+                self.speed = err / dt / self._units_per_s(1.0) if dt else 0.0
+                self.position = float(goal)
+            else:
+                self.speed = math.copysign(v, err)
+                self.position += math.copysign(stride, err)
+        self._sync()
+
+    @staticmethod
+    def _units_per_s(speed_units: float) -> float:
+        """Position units per second at a speed in 0.111 rpm units."""
+        return speed_units * RPM_PER_SPEED_UNIT / 60.0 * 360.0 / 300.0 * 1023.0
+
+    def _sync(self) -> None:
+        """Present-value registers from the model state."""
+        t = self.table
+        self._put(PRESENT_POSITION, int(round(self.position)) % POSITION_UNITS)
+        self._put(PRESENT_SPEED, signbit10(self.speed))
+        load = self.external_load * 1023 if self.torque_enabled else 0.0
+        self._put(PRESENT_LOAD, signbit10(load))
+        t[PRESENT_VOLTAGE] = int(round(self.supply_v * 10)) & 0xFF
+        t[PRESENT_TEMPERATURE] = int(round(self.temperature_c)) & 0xFF
+        goal = self.get(GOAL_POSITION)
+        margin = max(t[CW_MARGIN], t[CCW_MARGIN])
+        moving = self.wheel_mode and self.speed != 0 or (
+            not self.wheel_mode and self.torque_enabled and abs(goal - self.position) > margin)
+        t[MOVING] = 1 if moving else 0
+
+
+def dx117(servo_id: int, baud: int = 34, **kw) -> VirtualServo:
+    return VirtualServo(servo_id, MODEL_DX117, baud, **kw)
+
+
+def rx28(servo_id: int, baud: int = 34, wheel: bool = False, **kw) -> VirtualServo:
+    s = VirtualServo(servo_id, MODEL_RX28, baud, **kw)
+    if wheel:
+        s._put(CCW_LIMIT, 0)
+    return s
