@@ -141,6 +141,7 @@ class Plant:
         self._rolling = np.zeros((robot.links, 3))
         self._spread = 0.0
         self._gap = math.inf
+        self._rise = 0.0
         self._last = (0.0, 0.0, 0.0, 0.0)  # ω_z, v_z, slip, slip ratio
         self._screw_key: bytes | None = None
         self._screw = None
@@ -157,13 +158,19 @@ class Plant:
         fk = forward_kinematics(np.eye(3), np.zeros(3), q, self.robot.link_length)
         self._placed = place_on_pole(fk, self.robot.wheel_offset)
         if self._placed is None:
-            self._spread, self._gap = 0.0, math.inf
+            self._spread, self._gap, self._rise = 0.0, math.inf, 0.0
             return
         self._contacts = self._placed.contacts(self.robot.wheel_offset)
         self._rolling = self._placed.rotations[:, :, 0]
         self._spread = heading_spread(wheel_headings(self._contacts, self._rolling))
+        self._rise = float(np.mean(self._rolling[:, 1]))
         radii = np.hypot(self._contacts[:, 0], self._contacts[:, 2])
         self._gap = float(np.max(np.abs(radii - self.pole_radius)))
+
+    @property
+    def rise_sine(self) -> float:
+        """Mean sine of the links' elevation: sin φ on a helix, 0 when straight."""
+        return self._rise
 
     @property
     def coiled(self) -> bool:

@@ -1,0 +1,110 @@
+"""Couple the plant to a virtual servo bus: the simulated robot on its pole.
+
+The bus calls its `steppers` with dt after the servos have moved; the hook reads
+the joint servos' present angles and the wheel servos' present speeds there,
+maps them into joint and wheel space with the robot's own offsets and signs (the
+same calibration the host uses), and steps the plant. It also sets each
+servo's `external_load` so that Present Load, and the controller's overload
+check, see the coil's weight (see `_loads`).
+
+Works for any board that exposes a VirtualBus (`sim://` in-process and the
+simavr board); `attach_plant(port, ...)` finds it on an open pyserial port and
+returns None on hardware, where the pole is real.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from helisnake.plant import G, Plant, PlantState
+from helisnake.robot import Robot
+from helisnake.servo_map import joint_angles_from_positions
+from helisnake.sim.bus import VirtualBus
+from helisnake.sim.servo import STALL_TORQUE_NM
+
+
+@dataclass
+class PlantSample:
+    """One row of the plant's history."""
+
+    t: float  # s, bus time
+    state: PlantState
+
+
+@dataclass
+class PlantHook:
+    """The stepper installed on a bus. `history` holds one sample per `period` s."""
+
+    plant: Plant
+    bus: VirtualBus
+    period: float = 0.01
+    history: list[PlantSample] = field(default_factory=list)
+    _next_sample: float = 0.0
+
+    def __post_init__(self) -> None:
+        robot = self.plant.robot
+        self._joints = [self.bus.servo(int(i)) for i in robot.joint_ids.ravel()]
+        self._wheels = [self.bus.servo(int(i)) for i in robot.wheel_ids]
+        self._positions = np.empty(len(self._joints))
+        self._speeds = np.empty(len(self._wheels))
+        self._wheel_load = _wheel_load_fraction(robot)
+
+    def __call__(self, dt: float) -> None:
+        robot = self.plant.robot
+        for k, s in enumerate(self._joints):
+            self._positions[k] = s.position
+        for k, s in enumerate(self._wheels):
+            self._speeds[k] = s.speed_rad_s
+        self.plant.set_joint_angles(
+            joint_angles_from_positions(robot, self._positions.reshape(-1, 3)))
+        state = self.plant.step(dt, robot.wheel_signs * self._speeds)
+        if state.coiled:
+            # gravity pulls each link back down its rising x: the wheels hold the
+            # weight's component along their rolling direction, shared equally
+            load = self._wheel_load * self.plant.rise_sine
+            for s, sign in zip(self._wheels, robot.wheel_signs):
+                s.external_load = -sign * load
+        now = self.bus.now + dt
+        if now >= self._next_sample:
+            self.history.append(PlantSample(now, state))
+            self._next_sample = now + self.period
+
+    @property
+    def state(self) -> PlantState:
+        return self.plant.state()
+
+
+def _wheel_load_fraction(robot: Robot) -> float:
+    """Each wheel servo's torque per unit sin φ to hold the coil, as a fraction of
+    stall torque: m g r_w / n. The rest of the weight is carried across the wheels
+    by the non-holonomic (no side-slip) constraint."""
+    weight = robot.links * robot.link_mass * G
+    return min(1.0, weight * robot.wheel_radius / robot.links / STALL_TORQUE_NM)
+
+
+def install(bus: VirtualBus, robot: Robot, pole_radius: float, period: float = 0.01) -> PlantHook:
+    """Put a fresh plant on `bus` and return its hook."""
+    hook = PlantHook(Plant(robot, pole_radius), bus, period)
+    bus.steppers.append(hook)
+    return hook
+
+
+def find_bus(port: Any) -> VirtualBus | None:
+    """The virtual bus behind an open port (sim:// or simavr://), None on hardware."""
+    for attr in ("bus", "virtual_bus"):
+        bus = getattr(port, attr, None)
+        if isinstance(bus, VirtualBus):
+            return bus
+    board = getattr(port, "board", None) or getattr(port, "sim", None)
+    if board is not None and board is not port:
+        return find_bus(board)
+    return None
+
+
+def attach_plant(port: Any, robot: Robot, pole_radius: float, period: float = 0.01) -> PlantHook | None:
+    """Install a plant on the simulated board behind `port`; None on real hardware."""
+    bus = find_bus(port)
+    return None if bus is None else install(bus, robot, pole_radius, period)
