@@ -186,6 +186,14 @@ def spec_hash(raw: dict) -> int:
     return zlib.crc32(canonical(raw).encode("ascii")) & 0xFFFFFFFF
 
 
+def frame_sizes(fr: dict) -> tuple[int, int, int, int]:
+    """Largest raw (seq, msg_id, payload), its COBS, the body between delimiters, the wire frame."""
+    max_raw = 2 + fr["max_payload"]
+    max_cobs = max_raw + 1 + max_raw // 254
+    max_body = max_cobs + 3
+    return max_raw, max_cobs, max_body, max_body + 1 + (1 if fr.get("lead_delimiter") else 0)
+
+
 # ------------------------------------------------------------------ C output
 def c_int(v: int) -> str:
     if v > 0x7FFF:
@@ -381,23 +389,25 @@ HELPER_ORDER = ["fail", "get16", "get32", "put16", "put32", "popcount32", "clamp
 def gen_c(spec: dict) -> tuple[str, str]:
     raw, msgs = spec["raw"], spec["messages"]
     fr = raw["framing"]
-    max_raw = 2 + fr["max_payload"] + 2
-    max_cobs = max_raw + 1 + max_raw // 254
+    max_raw, max_cobs, max_body, max_wire = frame_sizes(fr)
     lead = 1 if fr.get("lead_delimiter") else 0
     h = [f"/* {BANNER}. */",
          f"/* Protocol {raw['meta']['name']} v{raw['meta']['version']}; see protocol/SPEC.md. */",
          "#ifndef HS_PROTO_H", "#define HS_PROTO_H", "", "#include <stdint.h>", "",
          f"#define HS_SPEC_HASH 0x{spec['hash']:08X}UL /* CRC-32 of the canonical spec, SPEC.md \"Spec hash\" */",
          f"#define HS_SPEC_VERSION {raw['meta']['version']}", "",
-         "/* Framing: [0x00] COBS(seq msg_id payload crc16_le) 0x00 */",
+         "/* Framing (SPEC.md \"Framing\"): 0x00, COBS(seq msg_id payload), trailer, 0x00.",
+         " * trailer = 0x80|crc[6:0], 0x80|crc[13:7], 0x80|crc[15:14]; crc over the COBS bytes. */",
          f"#define HS_FRAME_DELIMITER 0x{fr['delimiter']:02X}",
          f"#define HS_FRAME_LEAD_DELIMITER {lead} /* senders also put a delimiter before each frame */",
          "#define HS_FRAME_HEADER_LEN 2 /* seq, msg_id */",
-         "#define HS_FRAME_CRC_LEN 2",
+         "#define HS_FRAME_TRAILER_LEN 3",
+         "#define HS_FRAME_TRAILER_MARK 0x80 /* set in every trailer byte */",
          f"#define HS_MAX_PAYLOAD {fr['max_payload']}",
-         f"#define HS_MAX_RAW {max_raw} /* header + payload + crc */",
-         f"#define HS_MAX_COBS {max_cobs} /* COBS-encoded raw, without delimiters */",
-         f"#define HS_MAX_WIRE {max_cobs + 1 + lead} /* with delimiters */",
+         f"#define HS_MAX_RAW {max_raw} /* seq + msg_id + payload */",
+         f"#define HS_MAX_COBS {max_cobs} /* COBS of the largest raw */",
+         f"#define HS_MAX_BODY {max_body} /* bytes between delimiters: COBS + trailer */",
+         f"#define HS_MAX_WIRE {max_wire} /* with both delimiters */",
          "#define HS_CRC16_POLY 0x1021 /* CRC-16/CCITT-FALSE, no reflection, xorout 0 */",
          "#define HS_CRC16_INIT 0xFFFF", "", "/* Limits */"]
     h += [f"#define {n} {v}" for n, v in limit_defines(raw["limits"])]
@@ -469,8 +479,7 @@ def gen_c(spec: dict) -> tuple[str, str]:
 def gen_py(spec: dict) -> str:
     raw, msgs = spec["raw"], spec["messages"]
     fr = raw["framing"]
-    max_raw = 2 + fr["max_payload"] + 2
-    max_cobs = max_raw + 1 + max_raw // 254
+    max_raw, max_cobs, max_body, max_wire = frame_sizes(fr)
     lead = bool(fr.get("lead_delimiter"))
     out = [f'"""Protocol constants and field tables; {BANNER}."""',
            "from __future__ import annotations", "", "import enum",
@@ -478,8 +487,9 @@ def gen_py(spec: dict) -> str:
            f"SPEC_HASH = 0x{spec['hash']:08X}", f"SPEC_VERSION = {raw['meta']['version']}",
            f"SPEC_NAME = {raw['meta']['name']!r}", "",
            f"FRAME_DELIMITER = 0x{fr['delimiter']:02X}", f"FRAME_LEAD_DELIMITER = {lead}",
-           "FRAME_HEADER_LEN = 2", "FRAME_CRC_LEN = 2", f"MAX_PAYLOAD = {fr['max_payload']}",
-           f"MAX_RAW = {max_raw}", f"MAX_COBS = {max_cobs}", f"MAX_WIRE = {max_cobs + 1 + int(lead)}",
+           "FRAME_HEADER_LEN = 2", "FRAME_TRAILER_LEN = 3", "FRAME_TRAILER_MARK = 0x80",
+           f"MAX_PAYLOAD = {fr['max_payload']}", f"MAX_RAW = {max_raw}", f"MAX_COBS = {max_cobs}",
+           f"MAX_BODY = {max_body}", f"MAX_WIRE = {max_wire}",
            "CRC16_POLY = 0x1021", "CRC16_INIT = 0xFFFF", ""]
     for n, v in limit_defines(raw["limits"]):
         out.append(f"{n[3:]} = {v.rstrip('UL')}")

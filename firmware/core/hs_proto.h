@@ -5,18 +5,21 @@
 
 #include <stdint.h>
 
-#define HS_SPEC_HASH 0x1059F4C9UL /* CRC-32 of the canonical spec, SPEC.md "Spec hash" */
+#define HS_SPEC_HASH 0xEE62E815UL /* CRC-32 of the canonical spec, SPEC.md "Spec hash" */
 #define HS_SPEC_VERSION 1
 
-/* Framing: [0x00] COBS(seq msg_id payload crc16_le) 0x00 */
+/* Framing (SPEC.md "Framing"): 0x00, COBS(seq msg_id payload), trailer, 0x00.
+ * trailer = 0x80|crc[6:0], 0x80|crc[13:7], 0x80|crc[15:14]; crc over the COBS bytes. */
 #define HS_FRAME_DELIMITER 0x00
 #define HS_FRAME_LEAD_DELIMITER 1 /* senders also put a delimiter before each frame */
 #define HS_FRAME_HEADER_LEN 2 /* seq, msg_id */
-#define HS_FRAME_CRC_LEN 2
+#define HS_FRAME_TRAILER_LEN 3
+#define HS_FRAME_TRAILER_MARK 0x80 /* set in every trailer byte */
 #define HS_MAX_PAYLOAD 80
-#define HS_MAX_RAW 84 /* header + payload + crc */
-#define HS_MAX_COBS 85 /* COBS-encoded raw, without delimiters */
-#define HS_MAX_WIRE 87 /* with delimiters */
+#define HS_MAX_RAW 82 /* seq + msg_id + payload */
+#define HS_MAX_COBS 83 /* COBS of the largest raw */
+#define HS_MAX_BODY 86 /* bytes between delimiters: COBS + trailer */
+#define HS_MAX_WIRE 88 /* with both delimiters */
 #define HS_CRC16_POLY 0x1021 /* CRC-16/CCITT-FALSE, no reflection, xorout 0 */
 #define HS_CRC16_INIT 0xFFFF
 

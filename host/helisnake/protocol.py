@@ -15,12 +15,12 @@ from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
 
 from . import protocol_spec as spec
-from .protocol_spec import (CRC16_INIT, CRC16_POLY, FRAME_DELIMITER, MAX_PAYLOAD, MAX_RAW,
+from .protocol_spec import (CRC16_INIT, CRC16_POLY, FRAME_DELIMITER, MAX_PAYLOAD,
                             SPEC_HASH, FieldSpec, MessageSpec, Msg, NackReason)
 
 __all__ = ["ProtocolError", "FramingError", "CrcError", "SpecMismatchError", "Message", "Frame",
            "crc16", "cobs_encode", "cobs_decode", "encode_payload", "decode_payload", "encode_frame",
-           "frame_from_payload", "decode_frame", "FrameDecoder", "FrameEncoder", "message_spec",
+           "frame_from_payload", "crc_trailer", "decode_frame", "FrameDecoder", "FrameEncoder", "message_spec",
            "check_identify", "SPEC_HASH", "Msg", "NackReason"]
 
 _TYPE_BOUNDS = {"u8": (1, 0, 0xFF), "u16": (2, 0, 0xFFFF), "u32": (4, 0, 0xFFFFFFFF),
@@ -307,21 +307,37 @@ class Frame:
     msg_id: int
     payload: bytes
 
+    @property
+    def name(self) -> str:
+        m = spec.BY_ID.get(self.msg_id)
+        return m.name if m else f"0x{self.msg_id:02X}"
+
     def message(self) -> Message:
         return decode_payload(self.msg_id, self.payload)
 
 
+def crc_trailer(crc: int) -> bytes:
+    """The 3 CRC bytes after the COBS bytes: 7, 7 and 2 bits, each byte with bit 7 set."""
+    mark = spec.FRAME_TRAILER_MARK
+    return bytes([mark | crc & 0x7F, mark | (crc >> 7) & 0x7F, mark | crc >> 14])
+
+
+def _trailer_crc(t: bytes) -> int | None:
+    mark = spec.FRAME_TRAILER_MARK
+    if any(not b & mark for b in t) or t[2] & 0x7C:
+        return None
+    return (t[0] & 0x7F) | (t[1] & 0x7F) << 7 | (t[2] & 0x03) << 14
+
+
 def frame_from_payload(seq: int, msg_id: int, payload: bytes) -> bytes:
-    """Wire bytes (leading 0x00, COBS, trailing 0x00) around an already-encoded payload."""
+    """Wire bytes (0x00, COBS(seq msg_id payload), CRC trailer, 0x00) around a payload."""
     if not 0 <= seq <= 0xFF or not 0 <= msg_id <= 0xFF:
         raise ProtocolError(f"seq {seq} and msg_id {msg_id} must be bytes")
     if len(payload) > MAX_PAYLOAD:
         raise ProtocolError(f"payload {len(payload)} bytes > MAX_PAYLOAD {MAX_PAYLOAD}")
-    raw = bytes([seq, msg_id]) + bytes(payload)
-    crc = crc16(raw)
-    body = cobs_encode(raw + bytes([crc & 0xFF, crc >> 8]))
+    body = cobs_encode(bytes([seq, msg_id]) + bytes(payload))
     lead = bytes([FRAME_DELIMITER]) if spec.FRAME_LEAD_DELIMITER else b""
-    return lead + body + bytes([FRAME_DELIMITER])
+    return lead + body + crc_trailer(crc16(body)) + bytes([FRAME_DELIMITER])
 
 
 def encode_frame(seq: int, msg: str | int, **fields: Any) -> bytes:
@@ -330,43 +346,48 @@ def encode_frame(seq: int, msg: str | int, **fields: Any) -> bytes:
     return frame_from_payload(seq, m.id, encode_payload(m.id, **fields))
 
 
-def _check_raw(raw: bytes) -> Frame:
-    if len(raw) < 4:
-        raise FramingError(f"frame of {len(raw)} bytes, shorter than seq+msg_id+crc (4)")
-    crc = crc16(raw[:-2])
-    got = raw[-2] | raw[-1] << 8
-    if crc != got:
-        raise CrcError(f"CRC 0x{got:04X} in frame, 0x{crc:04X} computed")
-    return Frame(raw[0], raw[1], bytes(raw[2:-2]))
-
-
 def decode_frame(body: bytes) -> Frame:
-    """One frame from the bytes between two delimiters (delimiters may be included)."""
+    """One frame from the bytes between two delimiters (the delimiters may be included).
+
+    Checks in order: length, trailer marks, COBS structure and a raw of at
+    least seq + msg_id (all FramingError), then the CRC (CrcError)."""
     body = bytes(body).strip(b"\x00")
-    raw = cobs_decode(body)
-    if len(raw) > MAX_RAW:
-        raise FramingError(f"frame of {len(raw)} bytes > MAX_RAW {MAX_RAW}")
-    return _check_raw(raw)
+    if 0 in body:
+        raise FramingError(f"0x00 inside a frame at offset {body.index(0)}")
+    n = len(body)
+    if n > spec.MAX_BODY:
+        raise FramingError(f"frame of {n} bytes between delimiters > MAX_BODY {spec.MAX_BODY}")
+    if n < 4:
+        raise FramingError(f"frame of {n} bytes, shorter than a COBS code byte plus the 3-byte trailer")
+    cobs, trailer = body[:-3], body[-3:]
+    want = _trailer_crc(trailer)
+    if want is None:
+        raise FramingError(f"CRC trailer {trailer.hex(' ')} lacks its marks "
+                           "(bit 7 set in all three, bits 6..2 clear in the last)")
+    raw = cobs_decode(cobs)
+    if len(raw) < 2:
+        raise FramingError(f"frame decodes to {len(raw)} byte(s), shorter than seq + msg_id")
+    got = crc16(cobs)
+    if got != want:
+        raise CrcError(f"CRC 0x{want:04X} in trailer, 0x{got:04X} computed over the COBS bytes")
+    return Frame(raw[0], raw[1], raw[2:])
 
 
 class FrameDecoder:
     """Streaming decoder: feed() any chunk of bytes, get the good frames back.
 
-    Memory is bounded (MAX_RAW bytes). At each 0x00 the bytes since the last one
-    are judged, in this order: none (idle fill, ignored); decoded length over
-    MAX_RAW (overruns); COBS incomplete or under 4 bytes (framing_errors); CRC
-    (crc_errors); else frames_ok, and frames_lost grows by the seq gap."""
+    Memory is bounded (MAX_BODY bytes). At each 0x00 the bytes since the last one
+    are judged: none (idle fill, ignored); more than MAX_BODY (overruns); broken
+    structure (framing_errors); CRC (crc_errors); else frames_ok, and frames_lost
+    grows by the seq gap since the last good frame. Damage therefore never
+    reaches past the next 0x00."""
 
     def __init__(self) -> None:
         self.frames_ok = self.crc_errors = self.framing_errors = 0
         self.overruns = self.frames_lost = 0
         self._next_seq: int | None = None
-        self._reset()
-
-    def _reset(self) -> None:
-        self._raw = bytearray()
-        self._cobs = _CobsStream()
-        self._started = self._overrun = False
+        self._body = bytearray()
+        self._overlong = False
 
     def counters(self) -> dict[str, int]:
         return {"frames_ok": self.frames_ok, "crc_errors": self.crc_errors,
@@ -376,35 +397,31 @@ class FrameDecoder:
     def feed(self, data: Iterable[int] | bytes) -> list[Frame]:
         frames = []
         for b in bytes(data):
-            if b == FRAME_DELIMITER:
-                frame = self._end()
+            if b != FRAME_DELIMITER:
+                if len(self._body) < spec.MAX_BODY:
+                    self._body.append(b)
+                else:
+                    self._overlong = True
+                continue
+            body, overlong = bytes(self._body), self._overlong
+            self._body.clear()
+            self._overlong = False
+            if overlong:
+                self.overruns += 1
+            elif body:
+                frame = self._judge(body)
                 if frame is not None:
                     frames.append(frame)
-                continue
-            self._started = True
-            if self._overrun:
-                continue
-            self._raw += self._cobs.put(b)
-            if len(self._raw) > MAX_RAW:
-                self._overrun = True
-                self._raw.clear()
         return frames
 
-    def _end(self) -> Frame | None:
-        raw, started, overrun, complete = self._raw, self._started, self._overrun, self._cobs.complete
-        self._reset()
-        if not started:
-            return None
-        if overrun:
-            self.overruns += 1
-            return None
-        if not complete or len(raw) < 4:
-            self.framing_errors += 1
-            return None
+    def _judge(self, body: bytes) -> Frame | None:
         try:
-            frame = _check_raw(bytes(raw))
+            frame = decode_frame(body)
         except CrcError:
             self.crc_errors += 1
+            return None
+        except FramingError:
+            self.framing_errors += 1
             return None
         if self._next_seq is not None:
             self.frames_lost += (frame.seq - self._next_seq) & 0xFF
