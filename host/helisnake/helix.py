@@ -42,16 +42,13 @@ class Helix:
     links: int
     link_length: float
     model: Model
+    wheel_offset: float  # R − pole radius, the link centre-line height above the pole
     link_angle: float  # Δθ, the turn about the pole axis from one link to the next
     joint_radius: float
     midpoint_radius: float
     midpoint_pitch: float  # elevation of the helix through the midpoints (> φ when tangent)
     pitch_distance: float  # rise per full turn
     turns: float  # n Δθ / 2π: each link covers Δθ of the coil
-
-    @property
-    def wheel_offset(self) -> float:
-        return self.radius - self.pole_radius
 
     @property
     def rise(self) -> float:
@@ -61,8 +58,9 @@ class Helix:
 
 def resolve_radii(
     radius: float | None, pole_diameter: float | None, wheel_offset: float | None
-) -> tuple[float, float]:
-    """(R, pole radius) from R, or pole diameter + wheel offset, or both R and the pole."""
+) -> tuple[float, float, float]:
+    """(R, pole radius, wheel offset) from R, or the pole diameter, or both; the
+    wheel offset R − pole radius defaults to DEFAULT_WHEEL_OFFSET."""
     if radius is None and pole_diameter is None:
         raise GeometryError("give the helix radius or the pole diameter")
     if radius is not None:
@@ -79,7 +77,7 @@ def resolve_radii(
             raise GeometryError(
                 f"radius {radius:g} m must exceed the pole radius {pole_radius:g} m"
             )
-        return radius, pole_radius
+        return radius, pole_radius, radius - pole_radius
     offset = DEFAULT_WHEEL_OFFSET if wheel_offset is None else wheel_offset
     if radius is not None:
         if radius <= offset:
@@ -87,9 +85,9 @@ def resolve_radii(
                 f"radius {radius:g} m must exceed the wheel offset {offset:g} m "
                 f"(the pole radius would be {radius - offset:g} m)"
             )
-        return radius, radius - offset
+        return radius, radius - offset, offset
     assert pole_diameter is not None
-    return pole_diameter / 2.0 + offset, pole_diameter / 2.0
+    return pole_diameter / 2.0 + offset, pole_diameter / 2.0, offset
 
 
 def make_helix(
@@ -112,7 +110,7 @@ def make_helix(
     _positive("link length", link_length, "m")
     if model not in MODELS:
         raise GeometryError(f"model '{model}': must be one of {', '.join(MODELS)}")
-    R, pole_radius = resolve_radii(radius, pole_diameter, wheel_offset)
+    R, pole_radius, offset = resolve_radii(radius, pole_diameter, wheel_offset)
 
     half = link_length * math.cos(pitch) / 2.0  # half the link's horizontal projection
     # A link whose horizontal projection reaches the helix diameter cannot wrap:
@@ -136,6 +134,7 @@ def make_helix(
         links=links,
         link_length=link_length,
         model=model,
+        wheel_offset=offset,
         link_angle=dtheta,
         joint_radius=joint_radius,
         midpoint_radius=mid_radius,

@@ -62,15 +62,27 @@ def wheel_commands(robot: Robot, wheel_speeds: np.ndarray | float) -> np.ndarray
     Positive speed rolls a link along its +x; a wheel's sign says whether that is
     servo CCW (+1) or CW (-1).
     """
-    servo = robot.wheel_signs * wheel_speeds / RAD_S_PER_RPM * robot.wheel_units_per_rpm
+    return encode_wheel_speed(wheel_speeds, robot.wheel_units_per_rpm, robot.wheel_signs,
+                              robot.wheel_ids)
+
+
+def encode_wheel_speed(
+    speed: np.ndarray | float,
+    units_per_rpm: float,
+    sign: np.ndarray | float = 1.0,
+    ids: np.ndarray | None = None,
+) -> np.ndarray:
+    """Moving Speed 0-2047 for servo speeds rad/s: |units| in bits 0-9, bit 10 set for CW."""
+    servo = sign * np.asarray(speed, dtype=float) / RAD_S_PER_RPM * units_per_rpm
     mag = np.rint(np.abs(servo)).astype(np.int64)
     bad = mag > SPEED_MAX
     if bad.any():
-        i = int(np.argmax(bad))
-        rpm = float(np.broadcast_to(wheel_speeds, bad.shape)[i]) / RAD_S_PER_RPM
+        i = np.unravel_index(np.argmax(bad), bad.shape)
+        who = f"wheel servo {ids[i]}" if ids is not None else "wheel servo"
+        rpm = float(np.abs(servo[i])) / units_per_rpm
         raise ServoRangeError(
-            f"wheel servo {robot.wheel_ids[i]}: speed {rpm:.1f} rpm needs {mag[i]} units, "
-            f"beyond the RX-28's {SPEED_MAX} ({SPEED_MAX / robot.wheel_units_per_rpm:.1f} rpm)"
+            f"{who}: speed {rpm:.1f} rpm needs {mag[i]} units, beyond the RX-28's "
+            f"{SPEED_MAX} ({SPEED_MAX / units_per_rpm:.1f} rpm)"
         )
     return np.where((servo < 0) & (mag > 0), mag | DIRECTION_BIT, mag)
 

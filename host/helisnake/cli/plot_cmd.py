@@ -1,0 +1,39 @@
+"""`helisnake plot`: the coil on the pole, the unrolled pole with wheel headings, the joint table."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from helisnake.cli.plan_cmd import add_helix_arguments, plan_from_args
+from helisnake.errors import ConfigError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "plot",
+        help="draw the planned coil, the unrolled pole and the joint angles to a PNG",
+        description="Draw, side by side: the coiled robot on the pole in 3D; the unrolled pole "
+        "surface with each wheel's heading (the paper's Fig. 5); a joint-angle table. Takes the "
+        "same helix and robot options as `plan`.",
+    )
+    p.add_argument("-o", "--output", required=True, metavar="FILE.png",
+                   help="image file to write (PNG; parent directories are created)")
+    add_helix_arguments(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    result, _ = plan_from_args(args)
+    try:
+        from helisnake.plot import draw_plan
+    except ImportError as e:
+        raise ConfigError(f"plotting needs matplotlib (pip install 'helisnake[plot]'): {e}") from None
+    out = Path(args.output)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        draw_plan(result, out)
+    except OSError as e:
+        raise ConfigError(f"cannot write {out}: {e.strerror or e}") from None
+    print(f"wrote {out}")
+    return 0
