@@ -1,0 +1,25 @@
+#include "idle.h"
+
+#include <avr/interrupt.h>
+#include <avr/sleep.h>
+
+volatile uint8_t idle_woken;
+
+void idle_init(void)
+{
+    set_sleep_mode(SLEEP_MODE_IDLE);
+}
+
+void idle_sleep(void)
+{
+    cli();
+    if (!idle_woken) {
+        hs_busy_off();
+        sleep_enable();
+        sei(); /* the instruction after sei runs before any interrupt: no lost wake-up */
+        sleep_cpu();
+        sleep_disable();
+    }
+    sei();
+    hs_busy_on();
+}

@@ -1,0 +1,111 @@
+/* The bridge's main loop: moves bytes between the interrupt-fed rings and the
+ * portable core (firmware/core/bridge.h), runs one bus transaction at a time,
+ * and sleeps when a whole pass found nothing to do. Nothing reaches the bus
+ * until the core has something to send, i.e. until the host commands it. */
+#include <avr/interrupt.h>
+#include <avr/wdt.h>
+
+#include "bridge.h"
+#include "bus_timer.h"
+#include "eeprom_config.h"
+#include "hw_watchdog.h"
+#include "idle.h"
+#include "pins.h"
+#include "tick.h"
+#include "uart_bus.h"
+#include "uart_host.h"
+
+typedef enum { BUS_IDLE, BUS_SENDING, BUS_AWAITING_REPLY } bus_state_t;
+
+static hs_bridge_t bridge;
+static bus_state_t bus_state;
+
+/* Feeds host bytes up to the end of a frame, so a complete frame reaches the
+ * bus before more input is read. */
+static void pump_host_rx(void)
+{
+    for (uint8_t n = uart_host_take_overruns(); n; n--)
+        hs_bridge_note_overrun(&bridge);
+    uint8_t c;
+    while (uart_host_getc(&c)) {
+        hs_bridge_host_rx(&bridge, c);
+        if (c == HS_FRAME_DELIMITER)
+            break;
+    }
+}
+
+static void pump_bus(void)
+{
+    uint8_t c;
+    while (uart_bus_getc(&c)) {
+        /* Every byte goes to the core, which also drains strays. */
+        if (hs_bridge_bus_rx(&bridge, c) && bus_state == BUS_AWAITING_REPLY) {
+            bus_timer_stop();
+            bus_state = BUS_IDLE;
+        }
+    }
+    if (bus_state == BUS_AWAITING_REPLY && bus_timer_take_expired()) {
+        hs_bridge_bus_timeout(&bridge);
+        bus_state = BUS_IDLE;
+    }
+    if (bus_state == BUS_SENDING && uart_bus_take_sent()) {
+        hs_bridge_bus_sent(&bridge);
+        bus_state = BUS_IDLE;
+    }
+    if (bus_state != BUS_IDLE)
+        return;
+    const hs_bus_xfer_t *x = hs_bridge_bus_next(&bridge);
+    if (!x)
+        return;
+    if (x->baud != uart_bus_baud())
+        uart_bus_set_baud(x->baud);
+    bus_state = x->expect_reply ? BUS_AWAITING_REPLY : BUS_SENDING;
+    uart_bus_send(x->bytes, x->len, x->expect_reply, x->reply_timeout_us);
+}
+
+static void pump_host_tx(void)
+{
+    uint8_t *space;
+    uint8_t room = uart_host_tx_space(&space);
+    if (room)
+        uart_host_tx_commit(hs_bridge_host_tx(&bridge, space, room));
+}
+
+static void pump_config(void)
+{
+    hs_config_t cfg;
+    if (hs_bridge_take_config_write(&bridge, &cfg))
+        eeprom_config_store(&cfg);
+    eeprom_config_poll();
+}
+
+int main(void)
+{
+    uint8_t cause = hw_watchdog_reset_cause();
+    hw_watchdog_start();
+    pins_init();
+
+    hs_config_t cfg;
+    bool stored = eeprom_config_load(&cfg);
+    hs_bridge_init(&bridge, &cfg, cause, !stored);
+
+    uart_host_init();
+    uart_bus_init();
+    bus_timer_init();
+    tick_init();
+    idle_init();
+    sei();
+
+    for (;;) {
+        idle_begin_pass();
+        wdt_reset();
+        pump_host_rx();
+        pump_bus();
+        uint8_t ms = tick_take_ms();
+        if (ms)
+            hs_bridge_tick_ms(&bridge, ms);
+        pump_host_tx();
+        pump_config();
+        idle_sleep();
+    }
+}

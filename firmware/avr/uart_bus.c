@@ -1,0 +1,134 @@
+#include "uart_bus.h"
+
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <util/atomic.h>
+
+#include "bus_timer.h"
+#include "hs_proto.h"
+#include "idle.h"
+#include "pins.h"
+
+#if F_CPU != 16000000UL
+#error "UBRR1 = Dynamixel baud value holds only at 16 MHz with U2X"
+#endif
+
+#define UCSRB_IDLE ((1u << RXCIE1) | (1u << RXEN1) | (1u << TXEN1))
+#define BARRIER() __asm__ __volatile__("" ::: "memory")
+
+#define RX_SIZE 128u
+static uint8_t rx_buf[RX_SIZE];
+static volatile uint8_t rx_head, rx_tail;
+
+/* Transmission state: set by uart_bus_send() before the interrupts that
+ * read it are enabled, then owned by the ISRs until TXC. */
+static const uint8_t *volatile tx_next;
+static volatile uint8_t tx_left;
+static volatile bool tx_expect_reply;
+static volatile uint16_t tx_reply_timeout_us;
+static volatile bool tx_sent;
+static uint8_t baud;
+
+/* The line is quiet: release the driver, then wait for the reply or report. */
+static void tx_finished(void)
+{
+    hs_de_off();
+    UCSR1B = UCSRB_IDLE;
+    if (tx_expect_reply)
+        bus_timer_start(tx_reply_timeout_us);
+    else
+        tx_sent = true;
+}
+
+ISR(USART1_RX_vect)
+{
+    IDLE_ISR_ENTER();
+    uint8_t c = UDR1;
+    uint8_t head = rx_head;
+    if (hs_de_is_on() || (uint8_t)(head - rx_tail) == RX_SIZE)
+        return; /* our own echo, or no room: the core sees a bad or short reply */
+    rx_buf[head & (RX_SIZE - 1u)] = c;
+    rx_head = (uint8_t)(head + 1u);
+}
+
+ISR(USART1_UDRE_vect)
+{
+    IDLE_ISR_ENTER();
+    const uint8_t *p = tx_next;
+    UDR1 = *p;
+    tx_next = p + 1;
+    if (--tx_left == 0) {
+        /* Last byte is in UDR1: clear a stale TXC, then wait for the real one. */
+        UCSR1A = (uint8_t)((1u << TXC1) | (1u << U2X1));
+        UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << TXCIE1));
+    }
+}
+
+ISR(USART1_TX_vect)
+{
+    IDLE_ISR_ENTER();
+    tx_finished();
+}
+
+void uart_bus_init(void)
+{
+    UCSR1B = UCSRB_IDLE;
+    uart_bus_set_baud(HS_BUS_BAUD_DEFAULT);
+}
+
+void uart_bus_set_baud(uint8_t dxl_baud)
+{
+    /* UBRRH, U2X and UCSRC before UBRRL: simavr derives its timing on the UBRRL write */
+    UBRR1H = 0;
+    UCSR1A = (uint8_t)(1u << U2X1);
+    UCSR1C = (uint8_t)((1u << UCSZ11) | (1u << UCSZ10)); /* 8N1, asynchronous */
+    UBRR1L = dxl_baud;
+    baud = dxl_baud;
+}
+
+uint8_t uart_bus_baud(void)
+{
+    return baud;
+}
+
+void uart_bus_send(const uint8_t *bytes, uint8_t len, bool expect_reply, uint16_t reply_timeout_us)
+{
+    tx_expect_reply = expect_reply;
+    tx_reply_timeout_us = reply_timeout_us;
+    tx_sent = false;
+    hs_de_on();
+    if (len == 0) {
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { tx_finished(); }
+        return;
+    }
+    tx_next = bytes + 1;
+    tx_left = (uint8_t)(len - 1u);
+    UDR1 = bytes[0]; /* first byte without waiting for an interrupt: lowest latency */
+    if (tx_left == 0) {
+        UCSR1A = (uint8_t)((1u << TXC1) | (1u << U2X1));
+        UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << TXCIE1));
+    } else {
+        UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << UDRIE1));
+    }
+}
+
+bool uart_bus_take_sent(void)
+{
+    bool s;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        s = tx_sent;
+        tx_sent = false;
+    }
+    return s;
+}
+
+bool uart_bus_getc(uint8_t *c)
+{
+    uint8_t tail = rx_tail;
+    if (tail == rx_head)
+        return false;
+    BARRIER();
+    *c = rx_buf[tail & (RX_SIZE - 1u)];
+    rx_tail = (uint8_t)(tail + 1u);
+    return true;
+}

@@ -1,0 +1,25 @@
+/* UART1: the half-duplex RS-485 Dynamixel bus, 8N1 with U2X, so UBRR1 equals
+ * the Dynamixel baud value (bps = 2e6 / (v + 1) at 16 MHz; 1 = 1 Mbps,
+ * 34 = the factory 57142 bps). The driver-enable pin rises before the first
+ * byte and falls in the TXC interrupt, after the last stop bit; that interrupt
+ * also starts the reply timeout. Bytes heard while driving (an echo, when
+ * /RE is not tied to DE) are discarded. */
+#ifndef HS_UART_BUS_H
+#define HS_UART_BUS_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+void uart_bus_init(void);
+/* Only while no transmission is in progress. */
+void uart_bus_set_baud(uint8_t dxl_baud);
+uint8_t uart_bus_baud(void);
+/* Sends len bytes from bytes, which must stay untouched until the
+ * transmission ends. expect_reply: the reply timeout starts at TXC; otherwise
+ * uart_bus_take_sent() reports the end. */
+void uart_bus_send(const uint8_t *bytes, uint8_t len, bool expect_reply, uint16_t reply_timeout_us);
+/* True once after a no-reply transmission's last stop bit left. */
+bool uart_bus_take_sent(void);
+bool uart_bus_getc(uint8_t *c);
+
+#endif

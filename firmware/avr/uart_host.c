@@ -1,0 +1,105 @@
+#include "uart_host.h"
+
+#include <avr/interrupt.h>
+#include <avr/io.h>
+
+#include "idle.h"
+
+#ifndef HS_HOST_BAUD
+#define HS_HOST_BAUD 115200UL
+#endif
+/* U2X: baud = F_CPU / (8 (UBRR + 1)); 115200 is +2.1%, 250k/500k/1M exact. */
+#define HOST_UBRR ((F_CPU + 4u * HS_HOST_BAUD) / (8u * HS_HOST_BAUD) - 1u)
+#define HOST_BAUD_REAL (F_CPU / (8u * (HOST_UBRR + 1u)))
+#if HOST_BAUD_REAL * 1000u > HS_HOST_BAUD * 1025u || HOST_BAUD_REAL * 1000u < HS_HOST_BAUD * 975u
+#error "HS_HOST_BAUD is not within 2.5% at this F_CPU"
+#endif
+
+/* Free-running 8-bit indices, power-of-two rings: count = head - tail.
+ * Each index has one writer (ISR or main), and a byte read is atomic. */
+#define RX_SIZE 128u
+#define TX_SIZE 128u
+static uint8_t rx_buf[RX_SIZE];
+static volatile uint8_t rx_head, rx_tail;
+static volatile uint8_t rx_overruns;
+static uint8_t rx_overruns_seen;
+static uint8_t tx_buf[TX_SIZE];
+/* Keeps buffer accesses on the right side of the index that publishes them. */
+#define BARRIER() __asm__ __volatile__("" ::: "memory")
+static volatile uint8_t tx_head, tx_tail;
+
+ISR(USART0_RX_vect)
+{
+    IDLE_ISR_ENTER();
+    uint8_t status = UCSR0A; /* error flags belong to the byte in UDR0: read first */
+    uint8_t c = UDR0;
+    uint8_t head = rx_head;
+    if (status & (1u << DOR0))
+        rx_overruns++;
+    if ((uint8_t)(head - rx_tail) == RX_SIZE) {
+        rx_overruns++;
+        return;
+    }
+    rx_buf[head & (RX_SIZE - 1u)] = c;
+    rx_head = (uint8_t)(head + 1u);
+}
+
+ISR(USART0_UDRE_vect)
+{
+    IDLE_ISR_ENTER();
+    uint8_t tail = tx_tail;
+    if (tail == tx_head) {
+        UCSR0B &= (uint8_t)~(1u << UDRIE0);
+        return;
+    }
+    UDR0 = tx_buf[tail & (TX_SIZE - 1u)];
+    tx_tail = (uint8_t)(tail + 1u);
+}
+
+void uart_host_init(void)
+{
+    /* UBRRH, U2X and UCSRC before UBRRL: simavr derives its timing on the UBRRL write */
+    UBRR0H = (uint8_t)(HOST_UBRR >> 8);
+    UCSR0A = (uint8_t)(1u << U2X0);
+    UCSR0C = (uint8_t)((1u << UCSZ01) | (1u << UCSZ00)); /* 8N1, asynchronous */
+    UBRR0L = (uint8_t)HOST_UBRR;
+    UCSR0B = (uint8_t)((1u << RXCIE0) | (1u << RXEN0) | (1u << TXEN0));
+}
+
+bool uart_host_getc(uint8_t *c)
+{
+    uint8_t tail = rx_tail;
+    if (tail == rx_head)
+        return false;
+    BARRIER();
+    *c = rx_buf[tail & (RX_SIZE - 1u)];
+    rx_tail = (uint8_t)(tail + 1u);
+    return true;
+}
+
+uint8_t uart_host_take_overruns(void)
+{
+    uint8_t now = rx_overruns;
+    uint8_t n = (uint8_t)(now - rx_overruns_seen);
+    rx_overruns_seen = now;
+    return n;
+}
+
+uint8_t uart_host_tx_space(uint8_t **out)
+{
+    uint8_t head = tx_head;
+    uint8_t free = (uint8_t)(TX_SIZE - (uint8_t)(head - tx_tail));
+    uint8_t at = head & (TX_SIZE - 1u);
+    uint8_t to_end = (uint8_t)(TX_SIZE - at);
+    *out = &tx_buf[at];
+    return free < to_end ? free : to_end;
+}
+
+void uart_host_tx_commit(uint8_t n)
+{
+    if (n == 0)
+        return;
+    BARRIER();
+    tx_head = (uint8_t)(tx_head + n);
+    UCSR0B |= (uint8_t)(1u << UDRIE0); /* sbi: UCSR0B is in low I/O space */
+}

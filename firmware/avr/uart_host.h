@@ -1,0 +1,19 @@
+/* UART0: the host link (RS-232 via MAX232), 8N1 at HS_HOST_BAUD (build-time,
+ * default 115200, up to 1 Mbps). Interrupt-driven RX and TX rings; the main
+ * loop only moves bytes between the rings and the bridge core. */
+#ifndef HS_UART_HOST_H
+#define HS_UART_HOST_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+void uart_host_init(void);
+bool uart_host_getc(uint8_t *c);
+/* Receive overruns (ring full or hardware DOR) since the previous call. */
+uint8_t uart_host_take_overruns(void);
+/* Contiguous free space in the TX ring: *out points at it; returns its size. */
+uint8_t uart_host_tx_space(uint8_t **out);
+/* Hands n bytes written into the space to the transmitter. */
+void uart_host_tx_commit(uint8_t n);
+
+#endif

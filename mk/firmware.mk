@@ -1,0 +1,78 @@
+# ATmega128 bridge firmware: build, size, flash and fuses (issue 4).
+# The one ELF serves both the board and simavr: it carries simavr's .mmcu
+# section at 0x910000, outside flash, and the .hex holds only .text and .data.
+APT_PACKAGES += gcc-avr avr-libc binutils-avr avrdude libsimavr-dev
+TEST_DEPS += firmware
+
+FW_BUILD ?= firmware/build
+FW_ELF := $(FW_BUILD)/helisnake.elf
+FW_HEX := $(FW_BUILD)/helisnake.hex
+AVR_CC ?= avr-gcc
+AVR_OBJCOPY ?= avr-objcopy
+AVR_SIZE ?= avr-size
+AVR_OBJDUMP ?= avr-objdump
+AVRDUDE ?= avrdude
+HOST_BAUD ?= 115200
+
+FW_SRCS := $(sort $(wildcard firmware/core/*.c)) $(sort $(wildcard firmware/avr/*.c))
+FW_OBJS := $(patsubst firmware/%.c,$(FW_BUILD)/obj/%.o,$(FW_SRCS))
+FW_CFLAGS := -mmcu=atmega128 -DF_CPU=16000000UL -DHS_HOST_BAUD=$(HOST_BAUD)UL \
+  -Os -std=c99 -Wall -Wextra -Werror -ffunction-sections -fdata-sections \
+  -fstack-usage -MMD -MP -Ifirmware/core -Ifirmware/avr -I/usr/include/simavr/avr
+FW_LDFLAGS := -mmcu=atmega128 -Wl,--gc-sections \
+  -Wl,--undefined=_mmcu,--section-start=.mmcu=0x910000 -Wl,-Map=$(FW_BUILD)/helisnake.map
+
+# Budgets (issue 4): flash <= 32 KB, static SRAM <= 2 KB; the ATmega128 has 4 KB SRAM.
+FW_FLASH_MAX := 32768
+FW_SRAM_MAX := 2048
+FW_SRAM_TOTAL := 4096
+
+.PHONY: firmware size flash fuses
+firmware: $(FW_ELF) $(FW_HEX)
+
+$(FW_BUILD)/obj/%.o: firmware/%.c
+	@mkdir -p $(@D)
+	$(AVR_CC) $(FW_CFLAGS) -c $< -o $@
+
+$(FW_ELF): $(FW_OBJS)
+	$(AVR_CC) $(FW_LDFLAGS) $^ -o $@
+
+$(FW_HEX): $(FW_ELF)
+	$(AVR_OBJCOPY) -j .text -j .data -O ihex $< $@
+
+-include $(FW_OBJS:.o=.d)
+
+size: $(FW_ELF)
+	$(PYTHON) firmware/avr/fw_size.py --elf $(FW_ELF) --su-dir $(FW_BUILD)/obj \
+	  --objdump $(AVR_OBJDUMP) --size $(AVR_SIZE) \
+	  --flash-max $(FW_FLASH_MAX) --sram-max $(FW_SRAM_MAX) --sram-total $(FW_SRAM_TOTAL)
+
+# Programming over ISP, e.g. make flash PROGRAMMER=usbasp PORT=usb
+# or PROGRAMMER=avrisp2 PORT=usb, PROGRAMMER=stk500v2 PORT=/dev/ttyUSB0.
+PROGRAMMER ?=
+PORT ?=
+ifneq ($(filter flash fuses,$(MAKECMDGOALS)),)
+ifeq ($(strip $(PROGRAMMER)),)
+$(error PROGRAMMER is not set: make $(filter flash fuses,$(MAKECMDGOALS)) PROGRAMMER=<avrdude -c name, e.g. usbasp> PORT=<avrdude -P port, e.g. usb or /dev/ttyUSB0>)
+endif
+ifeq ($(strip $(PORT)),)
+$(error PORT is not set: make $(filter flash fuses,$(MAKECMDGOALS)) PROGRAMMER=$(PROGRAMMER) PORT=<avrdude -P port, e.g. usb or /dev/ttyUSB0>)
+endif
+endif
+AVRDUDE_CMD := $(AVRDUDE) -p m128 -c $(PROGRAMMER) -P $(PORT)
+
+# avrdude reads every written byte back and compares (no -V).
+flash: $(FW_HEX)
+	$(AVRDUDE_CMD) -U flash:w:$(FW_HEX):i
+
+# Fuses for a 16 MHz external crystal (values explained in firmware/README.md):
+#   lfuse 0x3F: CKSEL=1111 crystal, SUT=11 16K CK + 65 ms start-up,
+#               BODEN on, BODLEVEL 4.0 V (16 MHz needs 4.5-5.5 V)
+#   hfuse 0xC1: OCDEN off, JTAGEN off, SPIEN on, CKOPT on (crystal > 8 MHz),
+#               EESAVE on (config survives reflashing), BOOTRST off
+#   efuse 0xFE: M103C off (factory default is ATmega103 mode!), WDTON on
+LFUSE := 0x3F
+HFUSE := 0xC1
+EFUSE := 0xFE
+fuses:
+	$(AVRDUDE_CMD) -U lfuse:w:$(LFUSE):m -U hfuse:w:$(HFUSE):m -U efuse:w:$(EFUSE):m
