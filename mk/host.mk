@@ -1,0 +1,19 @@
+# Host control stack (issue 2): helix planner, CLI, host benchmarks, demo.
+BENCH_TARGETS += bench-host
+
+.PHONY: bench-host demo-plan
+
+# Median timings of one control step (7 and 1000 links) and the speed-up over
+# a per-link scipy Rotation implementation, printed.
+bench-host: setup
+	$(PY) -m pytest bench/test_bench_host.py -q -s -p no:cacheprovider \
+	  --benchmark-columns=min,median,mean,max,rounds --benchmark-sort=name
+
+# The paper's experiment: 0.145 m pole, φ = 15°, 1 m/min; table and picture.
+demo-plan: setup
+	$(VENV)/bin/helisnake plan --pole-diameter 0.145 --pitch 15 --climb-speed 1
+	@mkdir -p out
+	$(VENV)/bin/helisnake plot --pole-diameter 0.145 --pitch 15 --climb-speed 1 -o out/paper-experiment.png
+
+# Until the simulated climb exists, the demo is the paper's plan.
+demo: demo-plan
