@@ -47,7 +47,9 @@ typedef struct {
     char port;
     int bit;
     uint32_t tag;
+    int flags;
     int level;
+    uint64_t rose_at, high_cycles;
 } pin_t;
 
 struct hs_sim {
@@ -134,8 +136,30 @@ static void on_pin(avr_irq_t *irq, uint32_t value, void *param)
     int level = value ? 1 : 0;
     if (level == p->level)
         return;
+    hs_sim_t *s = p->s;
+    uint64_t now = sim_now(s);
+    if (level)
+        p->rose_at = now;
+    else
+        p->high_cycles += now - p->rose_at;
     p->level = level;
-    record(p->s, HS_EV_PIN, (uint16_t)level, p->tag);
+    if (!(p->flags & HS_PIN_RECORD))
+        return;
+    uint32_t mask = s->stop_mask;
+    if (!(p->flags & HS_PIN_STOP))
+        s->stop_mask &= ~(1u << HS_EV_PIN);
+    record(s, HS_EV_PIN, (uint16_t)level, p->tag);
+    s->stop_mask = mask;
+}
+
+uint64_t hs_sim_pin_high_cycles(hs_sim_t *s, uint32_t tag)
+{
+    for (int i = 0; i < s->n_pins; i++) {
+        pin_t *p = &s->pins[i];
+        if (p->tag == tag)
+            return p->high_cycles + (p->level ? sim_now(s) - p->rose_at : 0);
+    }
+    return 0;
 }
 
 static void arm(inj_t *q);
@@ -356,7 +380,7 @@ int hs_sim_run(hs_sim_t *s, uint64_t until_cycle, uint32_t stop_mask)
     }
 }
 
-int hs_sim_watch_pin(hs_sim_t *s, char port, int bit, uint32_t tag)
+int hs_sim_watch_pin(hs_sim_t *s, char port, int bit, uint32_t tag, int flags)
 {
     if (s->n_pins == MAX_PINS || bit < 0 || bit > 7)
         return -1;
@@ -368,7 +392,9 @@ int hs_sim_watch_pin(hs_sim_t *s, char port, int bit, uint32_t tag)
     p->port = port;
     p->bit = bit;
     p->tag = tag;
-    p->level = hs_sim_pin_level(s, port, bit);
+    p->flags = flags;
+    p->level = hs_sim_pin_level(s, port, bit) == 1;
+    p->rose_at = sim_now(s);
     avr_irq_register_notify(irq, on_pin, p);
     return 0;
 }
@@ -427,6 +453,7 @@ void hs_sim_force_hang(hs_sim_t *s, int keep_interrupts)
     s->avr->flash[at] = 0xFF;
     s->avr->flash[at + 1] = 0xCF;
     s->avr->pc = at;
+    s->avr->state = cpu_Running; /* it may have been asleep */
     if (!keep_interrupts)
         s->avr->sreg[S_I] = 0;
 }

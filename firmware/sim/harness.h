@@ -51,9 +51,14 @@ uint32_t hs_sim_frequency(const hs_sim_t *s);
 int hs_sim_run(hs_sim_t *s, uint64_t until_cycle, uint32_t stop_mask);
 const char *hs_sim_error(const hs_sim_t *s);
 
-/* Record edges of pin `bit` of port letter `port` ('A'..'G') as HS_EV_PIN with aux = tag. */
-int hs_sim_watch_pin(hs_sim_t *s, char port, int bit, uint32_t tag);
+/* Watch pin `bit` of port letter `port` ('A'..'G'). flags: HS_PIN_RECORD records
+ * each edge as HS_EV_PIN with aux = tag; HS_PIN_STOP also makes hs_sim_run()
+ * stop on it (with HS_EV_PIN in stop_mask). The time it spent high is always
+ * counted (hs_sim_pin_high_cycles), so a busy pin costs no events. */
+enum { HS_PIN_RECORD = 1, HS_PIN_STOP = 2 };
+int hs_sim_watch_pin(hs_sim_t *s, char port, int bit, uint32_t tag, int flags);
 int hs_sim_pin_level(const hs_sim_t *s, char port, int bit);
+uint64_t hs_sim_pin_high_cycles(hs_sim_t *s, uint32_t tag);
 
 /* Bytes for UART n (0 host, 1 bus), delivered one per cycles_per_byte starting
  * no earlier than at_cycle (0: as soon as possible). flags 0x8000 marks a

@@ -1,0 +1,308 @@
+"""The bridge board on simavr: the real firmware ELF, its host UART, and a
+:class:`~helisnake.sim.bus.VirtualBus` of servos on its RS-485 UART.
+
+The C harness (firmware/sim/harness.c, built into helisnake._simavr) runs long
+stretches without Python; this class drains what it recorded, feeds the bus
+bytes that really reached the line (driver enabled for the whole byte) to the
+virtual servos, and schedules their replies at the cycle they start.
+Time at this interface is cycles (int) or seconds (float) as named.
+"""
+from __future__ import annotations
+
+import re
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+from helisnake.sim.bus import VirtualBus, default_bus
+from helisnake.sim.uart_line import resample
+
+ROOT = Path(__file__).resolve().parents[3]
+DEFAULT_ELF = ROOT / "firmware" / "build" / "helisnake.elf"
+PINS_H = ROOT / "firmware" / "avr" / "pins.h"
+F_CPU = 16_000_000
+BITS_PER_BYTE = 11          # simavr frames 8N1 as 11 bits (it counts a parity bit)
+BAUD_TOLERANCE = 0.03
+FRAMING_ERROR = 0x8000
+
+EV_HOST_TX, EV_BUS_TX, EV_PIN, EV_RESET, EV_BUS_RX = 1, 2, 3, 4, 5
+STOP_LIMIT, STOP_EVENT, STOP_FULL, STOP_DONE, STOP_CRASHED = 0x01, 0x02, 0x04, 0x08, 0x10
+PIN_RECORD, PIN_STOP = 1, 2
+TAG_DE, TAG_BUSY = 0, 1
+
+
+class BoardError(RuntimeError):
+    """The simulated MCU stopped (crash, or sleep with interrupts off)."""
+
+
+def _lib():
+    try:
+        from helisnake._simavr import ffi, lib
+    except ImportError as e:  # pragma: no cover - build step missing
+        raise ImportError("helisnake._simavr is not built: run `make sim-harness`") from e
+    return ffi, lib
+
+
+@dataclass(frozen=True)
+class PinMap:
+    de: tuple[str, int] = ("E", 2)
+    busy: tuple[str, int] | None = None
+
+
+def read_pin_map(path: Path = PINS_H) -> PinMap:
+    """DE and BUSY pins from the firmware's pin-map header (the single source)."""
+    text = path.read_text()
+
+    def pin(name: str) -> tuple[str, int] | None:
+        port = re.search(rf"#define\s+HS_{name}_PORT\s+PORT([A-G])\b", text)
+        bit = re.search(rf"#define\s+HS_{name}_BIT\s+(?:P[A-G])?(\d)\b", text)
+        return (port.group(1), int(bit.group(1))) if port and bit else None
+
+    de = pin("DE")
+    if de is None:
+        raise ValueError(f"{path} defines no HS_DE_PORT/HS_DE_BIT")
+    return PinMap(de, pin("BUSY"))
+
+
+@dataclass(frozen=True)
+class BusByte:
+    """A byte the firmware wrote to UDR1. `start` is when its start bit went on the
+    wire (after the byte before it); `heard` is False when the driver was off for
+    any part of it."""
+    cycle: int
+    start: int
+    end: int
+    byte: int
+    bps: float
+    heard: bool
+
+
+class SimavrBoard:
+    """One ATmega128 running `elf`, host link at `host_baud`, servos on `bus`."""
+
+    def __init__(self, elf: str | Path = DEFAULT_ELF, bus: VirtualBus | None = None,
+                 host_baud: int = 115200, pins: PinMap | None = None,
+                 frequency: int = F_CPU, capture=None) -> None:
+        self._s = None
+        self.capture = capture
+        self._ffi, self._lib = ffi, lib = _lib()
+        elf = Path(elf)
+        if not elf.is_file():
+            raise FileNotFoundError(f"firmware ELF {elf} not found (make firmware)")
+        err = ffi.new("char[256]")
+        self._s = lib.hs_sim_new(str(elf).encode(), frequency, err, 256)
+        if self._s == ffi.NULL:
+            raise BoardError(ffi.string(err).decode())
+        self.frequency = lib.hs_sim_frequency(self._s)
+        self.bus = bus if bus is not None else default_bus()
+        self.host_baud = host_baud
+        self.pins = pins if pins is not None else (read_pin_map() if PINS_H.exists() else PinMap())
+        lib.hs_sim_watch_pin(self._s, self.pins.de[0].encode(), self.pins.de[1], TAG_DE, PIN_RECORD | PIN_STOP)
+        if self.pins.busy:
+            lib.hs_sim_watch_pin(self._s, self.pins.busy[0].encode(), self.pins.busy[1], TAG_BUSY, 0)
+        self._events = ffi.new("hs_sim_event_t[]", 4096)
+        self._host_out = bytearray()
+        self._host_in: deque[int] = deque()
+        self.bus_tx: list[BusByte] = []
+        self.bus_rx: list[tuple[int, int]] = []          # (cycle, byte) delivered to UART1 RX
+        self.de_edges: list[tuple[int, int]] = []        # (cycle, level)
+        self.host_tx: list[tuple[int, int]] = []         # (cycle, byte) the firmware sent the host
+        self.resets: list[int] = []
+        self.record_host_tx = False
+        self._pending: list[BusByte] = []
+        self._line_free = 0
+        self._de = 0
+
+    # --- time -------------------------------------------------------------
+    @property
+    def cycle(self) -> int:
+        return int(self._lib.hs_sim_cycle(self._s))
+
+    @property
+    def time(self) -> float:
+        return self.cycle / self.frequency
+
+    def seconds(self, cycles: int) -> float:
+        return cycles / self.frequency
+
+    def cycles(self, seconds: float) -> int:
+        return int(round(seconds * self.frequency))
+
+    def byte_cycles(self, bps: float) -> int:
+        return int(round(self.frequency * BITS_PER_BYTE / bps))
+
+    # --- host link ----------------------------------------------------------
+    def host_write(self, data: bytes) -> None:
+        """Queue bytes from the host; they arrive paced at the host line rate."""
+        if self.capture:
+            self.capture.host_in(self.cycle, bytes(data))
+        self._host_in.extend(data)
+        self._feed_host()
+
+    def host_read(self, n: int = -1) -> bytes:
+        n = len(self._host_out) if n < 0 else min(n, len(self._host_out))
+        out = bytes(self._host_out[:n])
+        del self._host_out[:n]
+        return out
+
+    @property
+    def host_in_waiting(self) -> int:
+        return len(self._host_out)
+
+    @property
+    def host_out_pending(self) -> int:
+        """Host bytes not yet delivered to UART0."""
+        return len(self._host_in) + self._lib.hs_sim_inject_pending(self._s, 0)
+
+    def _feed_host(self) -> None:
+        room = 4096 - self._lib.hs_sim_inject_pending(self._s, 0)
+        if not self._host_in or room <= 0:
+            return
+        chunk = bytes(self._host_in.popleft() for _ in range(min(room, len(self._host_in))))
+        if self._baud_ok(self.uart_bps(0), self.host_baud):
+            self._lib.hs_sim_inject(self._s, 0, 0, self.byte_cycles(self.host_baud), chunk, len(chunk), 0)
+        else:
+            self._inject_garbled(0, self.cycle + 1, chunk, self.host_baud)
+
+    def _inject_garbled(self, uart: int, at: int, data: bytes, tx_bps: float) -> None:
+        """Bytes sent at tx_bps to a UART programmed for another rate: what it samples."""
+        step = 10 / tx_bps   # the real wire frame: 8N1 is 10 bits
+        t0 = self.seconds(at)
+        rx_bps = self.uart_bps(uart)
+        for t, value, fe in resample([(t0 + i * step, b) for i, b in enumerate(data)], tx_bps, rx_bps):
+            self._lib.hs_sim_inject(self._s, uart, self.cycles(t), self.byte_cycles(rx_bps),
+                                    bytes([value]), 1, FRAMING_ERROR if fe else 0)
+
+    @staticmethod
+    def _baud_ok(a: float, b: float) -> bool:
+        return abs(a - b) <= BAUD_TOLERANCE * b
+
+    def uart_bps(self, uart: int) -> float:
+        """Line rate UART `uart` is programmed for (UBRRn, U2Xn)."""
+        return float(self._lib.hs_sim_uart_bps(self._s, uart))
+
+    # --- running ------------------------------------------------------------
+    def run_until(self, cycle: int, stop_on_host_bytes: int = 0) -> None:
+        """Simulate up to `cycle`, or until at least `stop_on_host_bytes` are waiting."""
+        mask = 1 << EV_PIN
+        if stop_on_host_bytes:
+            mask |= 1 << EV_HOST_TX
+        while True:
+            self._feed_host()
+            why = self._lib.hs_sim_run(self._s, cycle, mask)
+            self._drain()
+            if why & (STOP_DONE | STOP_CRASHED):
+                raise BoardError(self._ffi.string(self._lib.hs_sim_error(self._s)).decode())
+            if why & STOP_LIMIT:
+                break
+            if stop_on_host_bytes and len(self._host_out) >= stop_on_host_bytes:
+                break
+        self.bus.advance_to(self.time)
+
+    def run_for(self, seconds: float, stop_on_host_bytes: int = 0) -> None:
+        self.run_until(self.cycle + self.cycles(seconds), stop_on_host_bytes)
+
+    def _drain(self) -> None:
+        lib, ev = self._lib, self._events
+        while True:
+            n = lib.hs_sim_drain(self._s, ev, 4096)
+            for i in range(n):
+                e = ev[i]
+                kind, cyc = e.kind, int(e.cycle)
+                if kind == EV_HOST_TX:
+                    self._host_out.append(e.value)
+                    if self.record_host_tx or self.capture:
+                        self.host_tx.append((cyc, e.value))
+                    if self.capture:
+                        self.capture.host_out(cyc, e.value)
+                elif kind == EV_BUS_TX:
+                    bps = float(e.aux)
+                    start = max(cyc, self._line_free)
+                    end = start + self.byte_cycles(bps)
+                    self._line_free = end
+                    self._pending.append(BusByte(cyc, start, end, e.value, bps, bool(self._de)))
+                elif kind == EV_PIN:
+                    if e.aux == TAG_DE:
+                        if not e.value:
+                            self._release(cyc)
+                        self._de = e.value
+                        self.de_edges.append((cyc, e.value))
+                        if self.capture:
+                            self.capture.de(cyc, e.value)
+                elif kind == EV_BUS_RX:
+                    self.bus_rx.append((cyc, e.value))
+                elif kind == EV_RESET:
+                    self.resets.append(cyc)
+                    self._de = 0
+                    self._pending.clear()
+                    if self.capture:
+                        self.capture.note(cyc, "RESET (watchdog)")
+            if n < 4096:
+                break
+        if self._de:
+            self._release(self.cycle, driver_still_on=True)
+
+    def _release(self, cycle: int, driver_still_on: bool = False) -> None:
+        """Hand the bus the bytes finished by `cycle`; the driver is dropping there
+        unless driver_still_on, so an unfinished byte is cut short."""
+        keep = []
+        for b in self._pending:
+            if driver_still_on and b.end > cycle:
+                keep.append(b)
+                continue
+            driven, cut = b.heard, b.end > cycle
+            b = BusByte(b.cycle, b.start, b.end, b.byte, b.bps, driven and not cut)
+            self.bus_tx.append(b)
+            if self.capture:
+                self.capture.bus_out(b)
+            if driven:                      # a byte cut short garbles the receivers
+                self._to_servos(b)
+        self._pending = keep
+
+    def _to_servos(self, b: BusByte) -> None:
+        replies = self.bus.receive(b.byte, self.seconds(b.start), b.bps, corrupt=not b.heard)
+        for r in replies:
+            at = max(self.cycles(r.start), self.cycle + 1)
+            if self._baud_ok(self.uart_bps(1), r.bps):
+                self._lib.hs_sim_inject(self._s, 1, at, self.byte_cycles(r.bps), r.data, len(r.data), 0)
+            else:
+                self._inject_garbled(1, at, r.data, r.bps)
+            if self.capture:
+                self.capture.bus_in(at, r)
+
+    # --- faults and figures ---------------------------------------------------
+    def force_hang(self, keep_interrupts: bool = True) -> None:
+        """Park the CPU in an endless loop, as a hung main loop; the hardware
+        watchdog should then reset it."""
+        self._lib.hs_sim_force_hang(self._s, 1 if keep_interrupts else 0)
+
+    def busy_cycles(self) -> int:
+        """Cycles the BUSY pin has been high (0 without a busy pin)."""
+        return int(self._lib.hs_sim_pin_high_cycles(self._s, TAG_BUSY)) if self.pins.busy else 0
+
+    def de_level(self) -> int:
+        return self._de
+
+    def rx_dropped(self, uart: int) -> int:
+        return int(self._lib.hs_sim_rx_dropped(self._s, uart))
+
+    def peek(self, addr: int) -> int:
+        return int(self._lib.hs_sim_peek(self._s, addr))
+
+    def close(self) -> None:
+        if self._s is not None and self._s != self._ffi.NULL:
+            self._lib.hs_sim_free(self._s)
+        self._s = None
+        if self.capture:
+            self.capture.close()
+            self.capture = None
+
+    def __enter__(self) -> SimavrBoard:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        if getattr(self, "_s", None) is not None:
+            self.close()

@@ -1,0 +1,25 @@
+# Board simulation: the libsimavr harness built into helisnake._simavr (cffi),
+# the real-firmware system tests, and the cycle-count bench on simavr.
+APT_PACKAGES += simavr libsimavr-dev gcc-avr avr-libc binutils-avr
+TEST_DEPS += sim-harness
+BENCH_TARGETS += bench-avr
+
+SIM_HARNESS_STAMP := $(BUILD)/.sim-harness-stamp
+.PHONY: sim-harness bench-avr capture
+sim-harness: $(SIM_HARNESS_STAMP)
+$(SIM_HARNESS_STAMP): firmware/sim/harness.c firmware/sim/harness.h host/helisnake/sim/harness_build.py | venv
+	@mkdir -p $(BUILD)
+	$(PY) -m helisnake.sim.harness_build
+	@touch $@
+
+# Cycle-accurate figures of the real firmware (needs `make firmware`).
+bench-avr: setup sim-harness firmware
+	$(PY) -m pytest bench/test_bench_avr.py -q -s -p no:cacheprovider
+
+# make capture [CAPTURE=out/capture.txt] [CAPTURE_SECONDS=0.5]: a short demo run of
+# the real firmware on the simulated board, written as a human-readable capture.
+CAPTURE ?= out/capture.txt
+CAPTURE_SECONDS ?= 0.5
+capture: setup sim-harness firmware
+	@mkdir -p $(dir $(CAPTURE))
+	$(PY) -m helisnake.sim.capture --seconds $(CAPTURE_SECONDS) -o $(CAPTURE)
