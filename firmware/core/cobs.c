@@ -6,7 +6,7 @@ void hs_cobs_enc_begin(hs_cobs_enc_t *e, uint8_t *out, uint8_t max)
     e->max = max;
     e->code_pos = 0;
     e->pos = 1;
-    e->overflow = max < 2;
+    e->overflow = max < 1;
 }
 
 static void close_block(hs_cobs_enc_t *e)
@@ -19,7 +19,7 @@ void hs_cobs_enc_put(hs_cobs_enc_t *e, uint8_t byte)
 {
     if (e->overflow)
         return;
-    if (e->pos >= e->max - 1u) { /* keep room for the delimiter */
+    if (e->pos >= e->max) {
         e->overflow = true;
         return;
     }
@@ -29,7 +29,7 @@ void hs_cobs_enc_put(hs_cobs_enc_t *e, uint8_t byte)
     }
     e->out[e->pos++] = byte;
     if (e->pos - e->code_pos == 0xFF) {
-        if (e->pos >= e->max - 1u) {
+        if (e->pos >= e->max) {
             e->overflow = true;
             return;
         }
@@ -42,7 +42,6 @@ uint8_t hs_cobs_enc_end(hs_cobs_enc_t *e)
     if (e->overflow)
         return 0;
     e->out[e->code_pos] = (uint8_t)(e->pos - e->code_pos);
-    e->out[e->pos++] = 0x00;
     return e->pos;
 }
 

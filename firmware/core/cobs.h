@@ -1,14 +1,11 @@
 /* Consistent Overhead Byte Stuffing, streaming in both directions so that
- * neither side needs a second copy of a frame. The 0x00 delimiter is the
- * caller's business on decode; the encoder appends it. */
+ * neither side needs a second copy of a frame. Delimiters are the caller's
+ * business. */
 #ifndef HS_COBS_H
 #define HS_COBS_H
 
 #include <stdbool.h>
 #include <stdint.h>
-
-/* Encoded size of n raw bytes, delimiter included. */
-#define HS_COBS_MAX_ENCODED(n) ((n) + ((n) + 253u) / 254u + 1u)
 
 typedef struct {
     uint8_t *out;
@@ -20,7 +17,7 @@ typedef struct {
 
 void hs_cobs_enc_begin(hs_cobs_enc_t *e, uint8_t *out, uint8_t max);
 void hs_cobs_enc_put(hs_cobs_enc_t *e, uint8_t byte);
-/* Closes the last block and appends 0x00; returns the total length, 0 if out was too small. */
+/* Closes the last block; returns the encoded length, 0 if out was too small. */
 uint8_t hs_cobs_enc_end(hs_cobs_enc_t *e);
 
 typedef struct {

@@ -1,10 +1,17 @@
-/* Host-link frames: COBS(seq, msg_id, payload, crc16 LE) then 0x00.
+/* Host-link frames (protocol/spec.toml [framing]):
  *
- * The decoder takes one byte at a time and keeps only the decoded frame, so a
- * frame costs HS_FRAME_MAX_RAW bytes of SRAM. Every 0x00 ends a frame, good
- * or bad, so damage never spreads past the next delimiter and the frame after
- * it is always accepted. Empty frames (0x00 0x00, as the lead delimiter makes
- * between frames) are idle fill, not errors. */
+ *   00  COBS(seq msg_id payload)  T0 T1 T2  00
+ *
+ * T carries CRC-16/CCITT-FALSE over the COBS bytes as sent, 7+7+2 bits, each
+ * trailer byte with bit 7 set so it is never 0x00. The CRC covers the COBS
+ * bytes rather than the decoded ones because a damaged COBS code byte moves
+ * zeros around and can defeat a CRC over the result.
+ *
+ * The decoder takes one byte at a time. It holds the last three bytes back
+ * (they may be the trailer) and decodes the rest as it goes, so a frame costs
+ * HS_MAX_RAW + 3 bytes of SRAM. Every 0x00 ends a frame, good or bad: damage
+ * never spreads past the next delimiter and the frame after it is accepted.
+ * Empty frames (0x00 0x00, as the lead delimiter makes) are idle fill. */
 #ifndef HS_FRAME_H
 #define HS_FRAME_H
 
@@ -14,26 +21,28 @@
 #include "cobs.h"
 #include "hs_proto.h"
 
-#define HS_FRAME_OVERHEAD (HS_FRAME_HEADER_LEN + HS_FRAME_CRC_LEN)
-#define HS_FRAME_MAX_RAW HS_MAX_RAW
-/* Wire bytes of a frame with n payload bytes, delimiters included (n < 250). */
-#define HS_FRAME_WIRE_LEN(n) ((n) + HS_FRAME_OVERHEAD + 2u + HS_FRAME_LEAD_DELIMITER)
+/* Wire bytes of a frame with n payload bytes, both delimiters included (n + 2 < 254). */
+#define HS_FRAME_WIRE_LEN(n) \
+    (HS_FRAME_LEAD_DELIMITER + (n) + HS_FRAME_HEADER_LEN + 1u + HS_FRAME_TRAILER_LEN + 1u)
 
 typedef struct {
     uint32_t ok;
     uint32_t crc_errors;
-    uint32_t framing_errors; /* COBS structure broken, or shorter than seq+id+crc */
-    uint32_t overruns;       /* longer than HS_FRAME_MAX_RAW */
+    uint32_t framing_errors; /* trailer marks, COBS structure, too short */
+    uint32_t overruns;       /* more than HS_MAX_BODY bytes between delimiters */
     uint32_t lost;           /* sequence numbers skipped between good frames */
 } hs_frame_counters_t;
 
 typedef struct {
-    uint8_t raw[HS_FRAME_MAX_RAW];
-    uint8_t len;       /* decoded bytes so far; after a good frame, its length */
+    uint8_t raw[HS_MAX_RAW];
+    uint8_t len;       /* decoded bytes so far */
+    uint8_t frame_len; /* raw length of the last good frame */
+    uint8_t body;      /* bytes since the last delimiter, up to HS_MAX_BODY */
+    uint8_t hold[HS_FRAME_TRAILER_LEN]; /* the newest bytes: maybe the trailer */
+    uint16_t crc;      /* over the body bytes that left hold[] */
     uint8_t next_seq;
     bool synced;       /* a good frame has been seen, so next_seq means something */
-    bool overrun;      /* discarding until the next delimiter */
-    bool started;      /* a non-zero byte arrived since the last delimiter */
+    bool overlong;
     hs_cobs_dec_t cobs;
     hs_frame_counters_t count;
 } hs_frame_decoder_t;
@@ -48,11 +57,11 @@ static inline uint8_t hs_frame_msg_id(const hs_frame_decoder_t *d) { return d->r
 static inline const uint8_t *hs_frame_payload(const hs_frame_decoder_t *d) { return d->raw + 2; }
 static inline uint8_t hs_frame_payload_len(const hs_frame_decoder_t *d)
 {
-    return (uint8_t)(d->len - HS_FRAME_OVERHEAD);
+    return (uint8_t)(d->frame_len - HS_FRAME_HEADER_LEN);
 }
 
-/* Encodes one frame with its delimiter(s) into out. Returns the length, or 0 when
- * the payload exceeds HS_MAX_PAYLOAD or out is too small. */
+/* Encodes one frame, delimiters included, into out. Returns the length, or 0
+ * when the payload exceeds HS_MAX_PAYLOAD or out is too small. */
 uint8_t hs_frame_encode(uint8_t seq, uint8_t msg_id, const uint8_t *payload, uint8_t len,
                         uint8_t *out, uint8_t max);
 
