@@ -173,6 +173,10 @@ class SimavrBoard:
             self._lib.hs_sim_inject(self._s, uart, self.cycles(t), self.byte_cycles(rx_bps),
                                     bytes([value]), 1, FRAMING_ERROR if fe else 0)
 
+    def discard_host_in(self) -> None:
+        """Drop host bytes not yet handed to the UART (pyserial reset_output_buffer)."""
+        self._host_in.clear()
+
     @staticmethod
     def _baud_ok(a: float, b: float) -> bool:
         return abs(a - b) <= BAUD_TOLERANCE * b

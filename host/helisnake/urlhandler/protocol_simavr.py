@@ -1,0 +1,221 @@
+"""``simavr://[path/to/elf][?options]``: a serial port onto the real bridge firmware
+running on simavr, with the virtual servos on its bus.
+
+    serial.serial_for_url("simavr://firmware/build/helisnake.elf", baudrate=115200, timeout=0.1)
+
+The port's baudrate is the host line rate (a mismatch with the firmware's UART0
+garbles bytes as on a real line). A background thread runs the board.
+Options:
+  speed=realtime (default) | fast | <factor>   simulated seconds per wall second;
+                                                 fast runs flat out
+  servos=default (18 DX-117 ids 1-18, 7 RX-28 ids 21-27, wheel mode) | factory
+        (one DX-117 id 1 at 57142 bps) | none
+  servo_baud=<Dynamixel baud value>              default 1 (1 Mbps)
+  capture=<file>                                 human-readable capture
+The board and its bus are ``port.board`` and ``port.bus`` (a plant steps with
+``port.bus.steppers``); touch them only under ``port.lock``.
+"""
+from __future__ import annotations
+
+import threading
+import time
+import urllib.parse
+from pathlib import Path
+
+from serial.serialutil import PortNotOpenError, SerialBase, SerialException
+
+from helisnake.sim.bus import VirtualBus, default_bus
+from helisnake.sim.servo import dx117
+from helisnake.sim.simavr_board import DEFAULT_ELF, ROOT, BoardError, SimavrBoard
+
+SLICE_S = 0.001      # simulated time per step of the background thread
+
+
+def _elf_path(parts: urllib.parse.SplitResult) -> Path:
+    raw = urllib.parse.unquote(parts.netloc + parts.path)
+    if not raw:
+        return DEFAULT_ELF
+    p = Path(raw)
+    if not p.is_absolute() and not p.exists() and (ROOT / p).exists():
+        p = ROOT / p
+    return p
+
+
+class Serial(SerialBase):
+    """pyserial port whose other end is the simulated board's UART0."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self.board: SimavrBoard | None = None
+        self.bus: VirtualBus | None = None
+        self.lock = threading.RLock()
+        self._data = threading.Condition(self.lock)
+        self._rx = bytearray()
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._failure: str | None = None
+        self._speed: float | None = 1.0
+        super().__init__(*args, **kwargs)
+
+    # --- URL --------------------------------------------------------------
+    def from_url(self, url: str) -> tuple[Path, dict[str, str]]:
+        parts = urllib.parse.urlsplit(url)
+        if parts.scheme != "simavr":
+            raise SerialException(f"expected simavr://[elf][?options], got {url!r}")
+        opts = {k: v[-1] for k, v in urllib.parse.parse_qs(parts.query, keep_blank_values=True).items()}
+        known = {"speed", "servos", "servo_baud", "capture"}
+        unknown = set(opts) - known
+        if unknown:
+            raise SerialException(f"simavr://: unknown option(s) {sorted(unknown)}; known: {sorted(known)}")
+        return _elf_path(parts), opts
+
+    def _make_bus(self, opts: dict[str, str]) -> VirtualBus:
+        kind = opts.get("servos", "default")
+        try:
+            baud = int(opts.get("servo_baud", "1"))
+        except ValueError:
+            raise SerialException(f"simavr://: servo_baud must be an integer, got {opts['servo_baud']!r}")
+        if kind == "default":
+            return default_bus(baud)
+        if kind == "factory":
+            return VirtualBus([dx117(1, 34)])
+        if kind == "none":
+            return VirtualBus([])
+        raise SerialException(f"simavr://: servos={kind!r}; use default, factory or none")
+
+    def _parse_speed(self, value: str) -> float | None:
+        if value == "realtime":
+            return 1.0
+        if value == "fast":
+            return None
+        try:
+            v = float(value)
+        except ValueError:
+            v = -1.0
+        if v <= 0:
+            raise SerialException(f"simavr://: speed={value!r}; use realtime, fast or a positive factor")
+        return v
+
+    # --- SerialBase -------------------------------------------------------
+    def open(self) -> None:
+        if self.is_open:
+            raise SerialException("Port is already open.")
+        if self._port is None:
+            raise SerialException("Port must be configured before it can be used.")
+        elf, opts = self.from_url(self.port)
+        self._speed = self._parse_speed(opts.get("speed", "realtime"))
+        capture = None
+        if opts.get("capture"):
+            from helisnake.sim.capture import CaptureWriter
+            capture = CaptureWriter(opts["capture"])
+        try:
+            self.board = SimavrBoard(elf, bus=self._make_bus(opts), host_baud=self._baudrate, capture=capture)
+        except (OSError, BoardError, ImportError) as e:
+            raise SerialException(f"simavr://: {e}") from e
+        self.bus = self.board.bus
+        self.is_open = True
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="simavr-board", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join()
+            self._thread = None
+        if self.board is not None:
+            with self.lock:
+                self.board.close()
+        self.is_open = False
+
+    def _reconfigure_port(self, force_update: bool = False) -> None:
+        if not isinstance(self._baudrate, int) or self._baudrate <= 0:
+            raise ValueError(f"invalid baudrate: {self._baudrate!r}")
+        if self.board is not None:
+            with self.lock:
+                self.board.host_baud = self._baudrate
+
+    # --- the board thread -------------------------------------------------
+    def _run(self) -> None:
+        board = self.board
+        wall0, sim0 = time.monotonic(), board.time
+        try:
+            while not self._stop.is_set():
+                with self.lock:
+                    board.run_for(SLICE_S)
+                    out = board.host_read()
+                    if out:
+                        self._rx += out
+                        self._data.notify_all()
+                    sim = board.time
+                if self._speed is not None:
+                    ahead = (sim - sim0) / self._speed - (time.monotonic() - wall0)
+                    if ahead > 0:
+                        time.sleep(ahead)
+                    elif ahead < -0.1:   # too slow to keep up: stop owing time
+                        wall0, sim0 = time.monotonic(), sim
+        except BoardError as e:
+            with self.lock:
+                self._failure = f"simulated bridge stopped: {e}"
+                self._data.notify_all()
+
+    def _check(self) -> None:
+        if not self.is_open:
+            raise PortNotOpenError()
+        if self._failure:
+            raise SerialException(self._failure)
+
+    @property
+    def in_waiting(self) -> int:
+        self._check()
+        with self.lock:
+            return len(self._rx)
+
+    @property
+    def out_waiting(self) -> int:
+        self._check()
+        with self.lock:
+            return self.board.host_out_pending
+
+    def read(self, size: int = 1) -> bytes:
+        self._check()
+        deadline = None if self._timeout is None else time.monotonic() + self._timeout
+        with self._data:
+            while len(self._rx) < size and not self._failure and self.is_open:
+                if deadline is None:
+                    self._data.wait(0.05)
+                    continue
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._data.wait(left)
+            out = bytes(self._rx[:size])
+            del self._rx[:size]
+        if not out:
+            self._check()
+        return out
+
+    def write(self, data) -> int:
+        self._check()
+        data = bytes(data)
+        with self.lock:
+            self.board.host_write(data)
+        return len(data)
+
+    def flush(self) -> None:
+        """Wait until every written byte has reached the firmware's UART."""
+        while self.out_waiting:
+            time.sleep(0.0005)
+
+    def reset_input_buffer(self) -> None:
+        self._check()
+        with self.lock:
+            self._rx.clear()
+
+    def reset_output_buffer(self) -> None:
+        self._check()
+        with self.lock:
+            self.board.discard_host_in()
+
+    def cancel_read(self) -> None:
+        with self._data:
+            self._data.notify_all()
