@@ -57,6 +57,13 @@ static void pump_bus(void)
     const hs_bus_xfer_t *x = hs_bridge_bus_next(&bridge);
     if (!x)
         return;
+    if (x->len == 0) { /* nothing to put on the wire: finish without touching the bus */
+        if (x->expect_reply)
+            hs_bridge_bus_timeout(&bridge);
+        else
+            hs_bridge_bus_sent(&bridge);
+        return;
+    }
     if (x->baud != uart_bus_baud())
         uart_bus_set_baud(x->baud);
     bus_state = x->expect_reply ? BUS_AWAITING_REPLY : BUS_SENDING;

@@ -29,15 +29,11 @@ static volatile uint16_t tx_reply_timeout_us;
 static volatile bool tx_sent;
 static uint8_t baud;
 
-/* The line is quiet: release the driver, then wait for the reply or report. */
-static void tx_finished(void)
+/* The last byte is in UDR1: clear a stale TXC, then wait for the real one. */
+static inline void await_txc(void)
 {
-    hs_de_off();
-    UCSR1B = UCSRB_IDLE;
-    if (tx_expect_reply)
-        bus_timer_start(tx_reply_timeout_us);
-    else
-        tx_sent = true;
+    UCSR1A = (uint8_t)((1u << TXC1) | (1u << U2X1));
+    UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << TXCIE1));
 }
 
 ISR(USART1_RX_vect)
@@ -57,17 +53,20 @@ ISR(USART1_UDRE_vect)
     const uint8_t *p = tx_next;
     UDR1 = *p;
     tx_next = p + 1;
-    if (--tx_left == 0) {
-        /* Last byte is in UDR1: clear a stale TXC, then wait for the real one. */
-        UCSR1A = (uint8_t)((1u << TXC1) | (1u << U2X1));
-        UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << TXCIE1));
-    }
+    if (--tx_left == 0)
+        await_txc();
 }
 
+/* The last stop bit has left: release the driver, then time the reply or report. */
 ISR(USART1_TX_vect)
 {
     IDLE_ISR_ENTER();
-    tx_finished();
+    hs_de_off();
+    UCSR1B = UCSRB_IDLE;
+    if (tx_expect_reply)
+        bus_timer_start(tx_reply_timeout_us);
+    else
+        tx_sent = true;
 }
 
 void uart_bus_init(void)
@@ -97,19 +96,13 @@ void uart_bus_send(const uint8_t *bytes, uint8_t len, bool expect_reply, uint16_
     tx_reply_timeout_us = reply_timeout_us;
     tx_sent = false;
     hs_de_on();
-    if (len == 0) {
-        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { tx_finished(); }
-        return;
-    }
     tx_next = bytes + 1;
     tx_left = (uint8_t)(len - 1u);
     UDR1 = bytes[0]; /* first byte without waiting for an interrupt: lowest latency */
-    if (tx_left == 0) {
-        UCSR1A = (uint8_t)((1u << TXC1) | (1u << U2X1));
-        UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << TXCIE1));
-    } else {
+    if (tx_left == 0)
+        await_txc();
+    else
         UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << UDRIE1));
-    }
 }
 
 bool uart_bus_take_sent(void)

@@ -14,7 +14,7 @@ void uart_bus_init(void);
 /* Only while no transmission is in progress. */
 void uart_bus_set_baud(uint8_t dxl_baud);
 uint8_t uart_bus_baud(void);
-/* Sends len bytes from bytes, which must stay untouched until the
+/* Sends len (>= 1) bytes from bytes, which must stay untouched until the
  * transmission ends. expect_reply: the reply timeout starts at TXC; otherwise
  * uart_bus_take_sent() reports the end. */
 void uart_bus_send(const uint8_t *bytes, uint8_t len, bool expect_reply, uint16_t reply_timeout_us);
