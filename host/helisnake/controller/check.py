@@ -1,0 +1,80 @@
+"""The `check` phase: every configured servo answers, is the right model in the
+right mode, reports no error bits, and has supply and temperature within limits.
+
+Model and angle limits are read with PASSTHROUGH (Dynamixel READ at 0 and 6);
+error bits, voltage and temperature come from one telemetry READ of every servo.
+Problems are collected, not stopped at, so one run names them all.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from helisnake.controller.health import HealthLimits, servo_fault
+from helisnake.robot import AXES, Robot
+from helisnake.servo_map import goal_positions
+
+DXL_READ = 0x02
+MODEL_DX117 = 117
+MODEL_RX28 = 28
+
+
+def servo_labels(robot: Robot) -> dict[int, str]:
+    """Servo table index -> readable name ("joint 2 pitch", "wheel 3")."""
+    labels = {}
+    for j in range(robot.links - 1):
+        for k, axis in enumerate(AXES):
+            labels[3 * j + k] = f"joint {j + 1} {axis}"
+    n_j = 3 * (robot.links - 1)
+    for i in range(robot.links):
+        labels[n_j + i] = f"wheel {i + 1}"
+    return labels
+
+
+def check_servos(link, robot: Robot, limits: HealthLimits, goal_angles: list[np.ndarray],
+                 port_name: str = "PORT") -> list[str]:
+    """Problems found (empty when every servo is fit to climb). `goal_angles` are the
+    joint configurations the climb will command; their goals must fit each joint
+    servo's angle limits."""
+    from helisnake.link import ServoNoReply  # the link module imports the URL handlers
+
+    problems: list[str] = []
+    labels = servo_labels(robot)
+    ids = [int(i) for i in robot.joint_ids.ravel()] + [int(i) for i in robot.wheel_ids]
+    n_j = robot.joint_ids.size
+    goals = [goal_positions(robot, q).ravel() for q in goal_angles]
+    for index, sid in enumerate(ids):
+        label = labels[index]
+        want = MODEL_DX117 if index < n_j else MODEL_RX28
+        try:
+            model_st = link.passthrough(sid, DXL_READ, bytes([0, 2]))
+            limit_st = link.passthrough(sid, DXL_READ, bytes([6, 4]))
+        except ServoNoReply as e:
+            problems.append(f"{label}: {e}")
+            continue
+        model = int.from_bytes(model_st.params[:2], "little")
+        if model != want:
+            problems.append(f"{label} (id {sid}): model number {model}, expected {want} "
+                            f"({'DX-117' if want == MODEL_DX117 else 'RX-28'})")
+            continue
+        cw = int.from_bytes(limit_st.params[0:2], "little")
+        ccw = int.from_bytes(limit_st.params[2:4], "little")
+        wheel_mode = cw == 0 and ccw == 0
+        if index >= n_j and not wheel_mode:
+            problems.append(f"{label} (id {sid}) is in joint mode (angle limits {cw}-{ccw}); "
+                            f"set wheel mode with: helisnake servo wheel-mode --port {port_name} "
+                            f"--id {sid}")
+        elif index < n_j and wheel_mode:
+            problems.append(f"{label} (id {sid}) has both angle limits 0 (wheel mode); set joint "
+                            f"mode with: helisnake servo joint-mode --port {port_name} --id {sid}")
+        elif index < n_j:
+            for g in goals:
+                if not cw <= g[index] <= ccw:
+                    problems.append(f"{label} (id {sid}): the climb needs goal {int(g[index])}, "
+                                    f"outside its angle limits {cw}-{ccw}")
+                    break
+    for state in link.read_telemetry():
+        fault = servo_fault(state, limits, labels.get(state.index, f"servo {state.index}"))
+        if fault is not None:
+            problems.append(fault.message)
+    return problems

@@ -1,0 +1,318 @@
+"""The climb as phases: connect → check → wrap → grip → climb → hold (→ descend → hold → unwrap → hold).
+
+Every phase runs the same fixed-rate cycle on the link's clock: send this
+cycle's command (streamed, so it also feeds the bridge's watchdog), ask for one
+servo's telemetry in round robin (its reply lands during the sleep, so the
+host link carries command and telemetry at once), check what arrived, sleep.
+
+- wrap / grip / unwrap stream UPDATE frames along a ShapeTrajectory (shape.py:
+  a family of helices, min-jerk time scaling, joint limits checked at every
+  sample, joint rates at or below the wrap speed limit), wheels at 0; the joint
+  servos' Moving Speed is set to the same limit, so they cannot exceed it
+  either. They end when every joint is within `settle_tolerance` of its goal.
+- climb / descend send only DRIVE, the one-dimensional input, and stop when
+  odometry (measured wheel speeds · r_w · sin φ, integrated) reaches the target:
+  the host never sees the plant, so the same code climbs a real pole.
+- Safety: a servo error bit, a servo that did not answer, a load above the
+  threshold, supply or temperature out of range, a bridge failsafe, a lost link
+  or Ctrl-C (KeyboardInterrupt) end the run in `hold`: HOLD (wheels 0, joints
+  keep their goals), the reason recorded in `faults`. Torque is never switched off.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from helisnake.controller.check import check_servos, servo_labels
+from helisnake.controller.health import Fault, HealthLimits, servo_fault
+from helisnake.controller.shape import ShapeTrajectory, shape_trajectory
+from helisnake.errors import HelisnakeError
+from helisnake.helix import make_helix
+from helisnake.robot import Robot
+from helisnake.servo_map import joint_speed_command
+from helisnake.velocity import climb_velocity
+
+
+class CheckFailed(HelisnakeError):
+    """The check phase found servos unfit to climb; the message lists every problem."""
+
+
+@dataclass(frozen=True)
+class ClimbPlan:
+    """What to do. SI units: m, rad, m/s, rad/s, Hz."""
+
+    pole_diameter: float
+    pitch: float
+    speed: float  # climb speed, > 0
+    height: float  # target rise, > 0
+    squeeze: float = 0.0  # m: grip with the helix radius this much below nominal; 0 skips grip
+    descend: bool = False  # after the top: descend back, then unwrap
+    wrap_speed: float = 1.0  # rad/s, joint rate limit for wrap, grip and unwrap
+    rate: float = 100.0  # Hz, control cycle during climb and descend
+    shape_rate: float = 50.0  # Hz, control cycle while the joints move (UPDATE frames are long)
+    hold_time: float = 0.5  # s spent checking telemetry in each hold
+    settle_tolerance: float = math.radians(1.0)  # rad, joints' goal error that ends a shape phase
+    settle_timeout: float = 3.0  # s after a shape trajectory ends before it is a fault
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """One control cycle, for the display and the log."""
+
+    t: float  # s on the link's clock
+    phase: str
+    wheel_cmd: float  # rad/s commanded
+    wheel_meas: float  # rad/s, mean over the wheels' latest telemetry
+    odometry: float  # m climbed by odometry
+    joint_goal: np.ndarray  # (n-1, 3) rad commanded
+    joint_present: np.ndarray  # (n-1, 3) rad, latest telemetry (NaN until read)
+    load_max: float  # fraction of stall, latest telemetry
+    voltage_min: float
+    temp_max: float
+    fault: Fault | None
+
+
+@dataclass
+class ClimbResult:
+    phases: list[dict] = field(default_factory=list)  # {"name", "start_s", "end_s"}
+    faults: list[Fault] = field(default_factory=list)
+    reached: bool = False  # the target height was reached (odometry)
+    in_hold: bool = False  # the last thing the bridge acknowledged was HOLD
+    odometry: float = 0.0
+    climb_time: float = 0.0  # s spent in the climb phase
+    start: float = 0.0
+    end: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.reached and self.in_hold and not self.faults
+
+
+class _Stop(Exception):
+    """A fault ended the phase; carries it to the hold."""
+
+    def __init__(self, fault: Fault) -> None:
+        super().__init__(fault.message)
+        self.fault = fault
+
+
+class Climber:
+    """Runs a ClimbPlan over a connected-or-not BridgeClient."""
+
+    def __init__(self, link, robot: Robot, plan: ClimbPlan, limits: HealthLimits | None = None,
+                 observer: Callable[[Cycle], None] | None = None, port_name: str = "PORT") -> None:
+        if not plan.speed > 0 or not plan.height > 0:
+            raise HelisnakeError(f"climb speed ({plan.speed} m/s) and height ({plan.height} m) must be > 0")
+        self.link = link
+        self.robot = robot
+        self.plan = plan
+        self.limits = limits or HealthLimits()
+        self.observer = observer
+        self.port_name = port_name
+        self.helix = make_helix(plan.pitch, robot.links, robot.link_length,
+                                pole_diameter=plan.pole_diameter, wheel_offset=robot.wheel_offset)
+        self.velocity = climb_velocity(plan.speed, plan.pitch, self.helix.pole_radius, robot.wheel_radius)
+        kappa = 1.0 / self.helix.radius
+        self.wrap = shape_trajectory(robot, plan.pitch, 0.0, kappa, plan.wrap_speed, what="wrap")
+        self.grip = None
+        if plan.squeeze > 0:
+            self.grip = shape_trajectory(robot, plan.pitch, kappa, 1.0 / (self.helix.radius - plan.squeeze),
+                                         plan.wrap_speed, what="grip")
+        self.labels = servo_labels(robot)
+        n_j = robot.joint_ids.size
+        self.n_joints, self.n_servos = n_j, n_j + robot.links
+        self.result = ClimbResult()
+        self.goal = np.zeros((robot.links - 1, 3))
+        self.wheel_cmd = 0.0
+        self.odometry = 0.0
+        self._phase = "connect"
+        self._next_read = 0
+        self._seen: dict[int, float] = {}  # table index -> time of the telemetry already checked
+        self._failsafes = 0
+        self._last_t = 0.0
+
+    # ---------------------------------------------------------------- public
+    def run(self) -> ClimbResult:
+        res = self.result
+        try:
+            self._enter("connect")
+            res.start = self._last_t = self.link.clock.now()
+            self.link.connect()
+            self.link.configure(joint_speed=joint_speed_command(self.robot, self.plan.wrap_speed))
+            self._failsafes = self.link.failsafe_events
+            self._enter("check")
+            coil = self.grip.final if self.grip else self.wrap.final
+            problems = check_servos(self.link, self.robot, self.limits,
+                                    [self.goal, self.wrap.final, coil], self.port_name)
+            if problems:
+                raise CheckFailed("check failed:\n  " + "\n  ".join(problems))
+            self._shape("wrap", self.wrap)
+            if self.grip:
+                self._shape("grip", self.grip)
+            self._drive("climb", self.velocity.wheel_speed, self.plan.height)
+            res.reached = True
+            self._hold()
+            if self.plan.descend:
+                self._drive("descend", -self.velocity.wheel_speed, 0.0)
+                self._hold()
+                if self.grip:
+                    self._shape("unwrap", self.grip.reversed())
+                self._shape("unwrap", self.wrap.reversed())
+                self._hold()
+        except _Stop as stop:
+            self._fault_hold(stop.fault)
+        except KeyboardInterrupt:
+            self._fault_hold(Fault("interrupted", f"interrupted (Ctrl-C) during {self._phase}"))
+        except CheckFailed:
+            self._close_phase()
+            raise
+        except HelisnakeError as e:
+            if type(e).__name__ == "LinkLost":
+                self._fault_hold(Fault("link_lost", f"link lost during {self._phase}: {e}"))
+            else:
+                self._fault_hold(Fault("error", f"{type(e).__name__} during {self._phase}: {e}"))
+        self._close_phase()
+        res.odometry = self.odometry
+        res.end = self._now()
+        return res
+
+    # ---------------------------------------------------------------- phases
+    def _enter(self, name: str) -> None:
+        self._close_phase()
+        self._phase = name
+        self.result.phases.append({"name": name, "start_s": self._now(), "end_s": None})
+
+    def _close_phase(self) -> None:
+        if self.result.phases and self.result.phases[-1]["end_s"] is None:
+            self.result.phases[-1]["end_s"] = self._now()
+
+    def _now(self) -> float:
+        try:
+            return self.link.clock.now()
+        except Exception:  # a dead port: keep the last known time
+            return self._last_t
+
+    def _shape(self, name: str, traj: ShapeTrajectory) -> None:
+        """Stream the trajectory, then wait for the joints to settle on its end."""
+        self._enter(name)
+        period = 1.0 / self.plan.shape_rate
+        t0 = self._now()
+        end = t0 + traj.duration
+        deadline = end + self.plan.settle_timeout
+        self.wheel_cmd = 0.0
+        while True:
+            now = self._now()
+            self.goal = traj.at(now - t0)
+            self.link.update(self.goal, 0.0)
+            self._cycle(period)
+            if now >= end and self._settled():
+                return
+            if now > deadline:
+                worst = np.nanmax(np.abs(self._present() - self.goal))
+                raise _Stop(Fault("servo_error", f"{name}: joints did not reach the coil within "
+                                  f"{self.plan.settle_timeout:g} s (worst error "
+                                  f"{math.degrees(worst):.1f}°)"))
+
+    def _drive(self, name: str, wheel_speed: float, target: float) -> None:
+        """Only the wheel speed changes: drive until odometry reaches `target` (m)."""
+        self._enter(name)
+        period = 1.0 / self.plan.rate
+        self.wheel_cmd = wheel_speed
+        t0 = self._now()
+        up = wheel_speed > 0
+        while (self.odometry < target) if up else (self.odometry > target):
+            self.link.drive(wheel_speed)
+            self._cycle(period)
+        if name == "climb":
+            self.result.climb_time = self._now() - t0
+
+    def _hold(self) -> None:
+        self._enter("hold")
+        self.wheel_cmd = 0.0
+        self.link.hold()
+        self.result.in_hold = True
+        t_end = self._now() + self.plan.hold_time
+        while self._now() < t_end:
+            self._cycle(1.0 / self.plan.rate, send=False)
+
+    def _fault_hold(self, fault: Fault) -> None:
+        """Record the fault and put the robot in hold (never torque off)."""
+        self.result.faults.append(fault)
+        if self._phase != "hold":
+            self._enter("hold")
+        self.wheel_cmd = 0.0
+        self.result.in_hold = False
+        if fault.kind == "link_lost":
+            # nothing reaches the bridge; its failsafe stops the wheels on its own
+            self._report(fault)
+            return
+        try:
+            self.link.hold()
+            self.result.in_hold = True
+        except HelisnakeError as e:
+            self.result.faults.append(Fault("link_lost", f"HOLD not acknowledged: {e}; the bridge's "
+                                                         f"failsafe stops the wheels"))
+        self._report(fault)
+
+    # ---------------------------------------------------------------- the cycle
+    def _cycle(self, period: float, send: bool = True) -> None:
+        """One servo's telemetry asked for, what arrived checked, then sleep to the period."""
+        start = self._now()
+        self.link.request_telemetry([self._next_read])
+        self._next_read = (self._next_read + 1) % self.n_servos
+        self.link.sleep(max(0.0, start + period - self._now()))
+        now = self._now()
+        self.odometry += self._wheel_meas() * self.robot.wheel_radius * math.sin(self.plan.pitch) * (now - self._last_t)
+        self._last_t = now
+        fault = self._check_arrivals()
+        self._report(fault)
+        if fault is not None:
+            raise _Stop(fault)
+
+    def _check_arrivals(self) -> Fault | None:
+        if self.link.failsafe_events > self._failsafes:
+            self._failsafes = self.link.failsafe_events
+            return Fault("failsafe", f"bridge failsafe tripped during {self._phase}: it heard "
+                                     f"nothing from the host for its watchdog time and stopped the wheels")
+        for index, state in list(self.link.servos.items()):
+            if self._seen.get(index) == state.time:
+                continue
+            self._seen[index] = state.time
+            fault = servo_fault(state, self.limits, self.labels.get(index, f"servo {index}"))
+            if fault is not None:
+                return fault
+        return None
+
+    def _present(self) -> np.ndarray:
+        q = np.full(self.n_joints, np.nan)
+        for index, state in self.link.servos.items():
+            if index < self.n_joints:
+                q[index] = state.position
+        return q.reshape(-1, 3)
+
+    def _settled(self) -> bool:
+        err = np.abs(self._present() - self.goal)
+        return bool(np.all(err <= self.plan.settle_tolerance))
+
+    def _wheel_meas(self) -> float:
+        speeds = [s.speed for i, s in self.link.servos.items() if i >= self.n_joints]
+        return float(np.mean(speeds)) if speeds else 0.0
+
+    def _report(self, fault: Fault | None) -> None:
+        if self.observer is None:
+            return
+        states = list(self.link.servos.values())
+        self.observer(Cycle(
+            t=self._now(), phase=self._phase, wheel_cmd=self.wheel_cmd,
+            wheel_meas=self._wheel_meas(), odometry=self.odometry, joint_goal=self.goal.copy(),
+            joint_present=self._present(),
+            load_max=max((abs(s.torque) / 3.7 for s in states), default=math.nan),
+            voltage_min=min((s.voltage for s in states), default=math.nan),
+            temp_max=max((s.temperature for s in states), default=math.nan),
+            fault=fault,
+        ))
+

@@ -1,0 +1,131 @@
+"""What the climb command keeps of each cycle: log rows, the display line, the summary.
+
+The plant (simulation only) is read here, never by the controller: on hardware
+`plant` is None and the plant columns stay empty.
+"""
+
+from __future__ import annotations
+
+import math
+from contextlib import nullcontext
+from typing import IO, Any
+
+import numpy as np
+
+from helisnake.controller.climber import ClimbResult, Cycle
+from helisnake.controller.log import CsvLog, LogRow
+from helisnake.plant import PlantState
+
+NAN = math.nan
+
+
+class Recorder:
+    """Observer for Climber: logs, displays and measures the climb."""
+
+    def __init__(self, plant_hook: Any = None, lock: Any = None,  # lock: the sim port's, if any log: IO[str] | None = None,
+                 display: IO[str] | None = None, tty: bool = False, target_speed: float = NAN) -> None:
+        self.hook = plant_hook
+        self.lock = lock if lock is not None else nullcontext()
+        self.log = CsvLog(log) if log is not None else None
+        self.display = display
+        self.tty = tty
+        self.target_speed = target_speed
+        self._last_line = -math.inf
+        self._phase = ""
+        self.climb_start: tuple[float, float] | None = None  # (t, plant height)
+        self.climb_end: tuple[float, float] | None = None
+        self.max_slip_ratio = 0.0
+        self.max_slip = 0.0
+        self.plant_state: PlantState | None = None
+        self.cycles = 0
+
+    def __call__(self, c: Cycle) -> None:
+        self.cycles += 1
+        state = None
+        if self.hook is not None:
+            with self.lock:
+                state = self.hook.state
+        self.plant_state = state
+        if state is not None and c.phase == "climb":
+            if self.climb_start is None:
+                self.climb_start = (state.t, state.height)
+            self.climb_end = (state.t, state.height)
+            self.max_slip_ratio = max(self.max_slip_ratio, state.slip_ratio)
+            self.max_slip = max(self.max_slip, state.slip)
+        err = np.abs(c.joint_goal - c.joint_present)
+        known = err[np.isfinite(err)]
+        if self.log is not None:
+            self.log.write(LogRow(
+                t_s=c.t, phase=c.phase,
+                height_m=state.height if state else NAN, odometry_m=c.odometry,
+                plant_speed_m_s=state.v_z if state else NAN, slip_m_s=state.slip if state else NAN,
+                wheel_cmd_rad_s=c.wheel_cmd, wheel_meas_rad_s=c.wheel_meas,
+                joint_err_max_rad=float(known.max()) if known.size else NAN,
+                joint_err_rms_rad=float(np.sqrt(np.mean(known**2))) if known.size else NAN,
+                load_max=c.load_max, voltage_min_v=c.voltage_min, temp_max_c=c.temp_max,
+                fault=c.fault.message if c.fault else "",
+            ))
+        self._show(c, state)
+
+    # ------------------------------------------------------------ display
+    def _show(self, c: Cycle, state: PlantState | None) -> None:
+        if self.display is None:
+            return
+        new_phase = c.phase != self._phase
+        self._phase = c.phase
+        every = 0.1 if self.tty else 1.0
+        if not (new_phase or c.fault or c.t - self._last_line >= every):
+            return
+        self._last_line = c.t
+        h = state.height if state else c.odometry
+        v = (state.v_z if state else c.wheel_meas * 0.0) * 60.0
+        health = "fault: " + c.fault.message if c.fault else (
+            f"load {c.load_max:.0%} {c.voltage_min:.1f} V {c.temp_max:.0f} °C"
+            if math.isfinite(c.load_max) else "no telemetry yet")
+        line = f"{c.t:7.2f} s  {c.phase:<7}  height {h:6.3f} m  speed {v:5.2f} m/min  {health}"
+        if self.tty:
+            end = "\n" if (new_phase and self._phase != c.phase) or c.fault else ""
+            self.display.write("\r\x1b[K" + line + end)
+        else:
+            self.display.write(line + "\n")
+        self.display.flush()
+
+    def finish_display(self) -> None:
+        if self.display is not None and self.tty:
+            self.display.write("\n")
+            self.display.flush()
+
+    # ------------------------------------------------------------ figures
+    @property
+    def measured_speed(self) -> float:
+        """m/s climbed in the plant over the climb phase; NaN without a plant."""
+        if self.climb_start is None or self.climb_end is None:
+            return NAN
+        dt = self.climb_end[0] - self.climb_start[0]
+        return (self.climb_end[1] - self.climb_start[1]) / dt if dt > 0 else NAN
+
+    def summary(self, result: ClimbResult) -> dict[str, Any]:
+        climbed = self.plant_state.height if self.plant_state else result.odometry
+        speed = self.measured_speed
+        if not math.isfinite(speed):
+            speed = result.odometry / result.climb_time if result.climb_time > 0 else 0.0
+        return {
+            "climbed_m": climbed,
+            "duration_s": result.end - result.start,
+            "mean_climb_speed_m_per_min": speed * 60.0,
+            "phases": result.phases,
+            "faults": [{"kind": f.kind, "message": f.message, "servo_id": f.servo_id}
+                       for f in result.faults],
+            "reached": result.reached,
+            "in_hold": result.in_hold,
+            "odometry_m": result.odometry,
+            "plant": None if self.plant_state is None else {
+                "height_m": self.plant_state.height,
+                "coil_angle_rad": self.plant_state.coil_angle,
+                "max_slip_m_s": self.max_slip,
+                "max_slip_ratio": self.max_slip_ratio,
+            },
+            "target_speed_m_per_min": self.target_speed * 60.0,
+            "cycles": self.cycles,
+        }
+
