@@ -73,11 +73,11 @@ def cobs_encode(data: bytes) -> bytes:
     """COBS without the delimiter: no 0x00 in the result."""
     out = bytearray([0])
     code_pos, code = 0, 1
-    for b in data:
+    for i, b in enumerate(data):
         if b:
             out.append(b)
             code += 1
-        if not b or code == 0xFF:
+        if not b or (code == 0xFF and i + 1 < len(data)):
             out[code_pos] = code
             code_pos, code = len(out), 1
             out.append(0)
@@ -202,7 +202,7 @@ def _complete_fields(m: MessageSpec, given: dict[str, Any]) -> dict[str, Any]:
     return values
 
 
-def encode_payload(msg: str | int, **fields: Any) -> bytes:
+def encode_payload(msg: str | int, /, **fields: Any) -> bytes:
     """Payload bytes of one message; ProtocolError (with the NACK reason) on bad fields."""
     m = message_spec(msg)
     names = {f.name for f in m.fields}
@@ -340,7 +340,7 @@ def frame_from_payload(seq: int, msg_id: int, payload: bytes) -> bytes:
     return lead + body + crc_trailer(crc16(body)) + bytes([FRAME_DELIMITER])
 
 
-def encode_frame(seq: int, msg: str | int, **fields: Any) -> bytes:
+def encode_frame(seq: int, msg: str | int, /, **fields: Any) -> bytes:
     """Wire bytes of one message: encode_frame(3, "DRIVE", speed=200)."""
     m = message_spec(msg)
     return frame_from_payload(seq, m.id, encode_payload(m.id, **fields))
@@ -436,7 +436,7 @@ class FrameEncoder:
     def __init__(self, seq: int = 0) -> None:
         self.seq = seq & 0xFF
 
-    def encode(self, msg: str | int, **fields: Any) -> bytes:
+    def encode(self, msg: str | int, /, **fields: Any) -> bytes:
         wire = encode_frame(self.seq, msg, **fields)
         self.seq = (self.seq + 1) & 0xFF
         return wire
