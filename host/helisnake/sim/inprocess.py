@@ -1,0 +1,333 @@
+"""The bridge board simulated in-process: the firmware's portable core (compiled
+natively, `helisnake.native`) wired to a virtual Dynamixel bus, on a clock of
+its own.
+
+It plays the part of the AVR HAL (firmware/core/bridge.h) with faithful timing,
+as a discrete-event simulation in seconds:
+
+- host link: each byte arrives `bits_per_byte / host_bps` after the previous
+  one, in both directions; bridge output goes through a `tx_ring`-byte UART
+  ring, so the core sees the same back-pressure as on the chip;
+- bus: a transaction's bytes leave at its baud, the servos answer after their
+  return delay at their own baud, reply bytes reach the core as they arrive,
+  and the reply timer starts when the last stop bit has left;
+- a 1 ms tick drives the core's watchdog and telemetry timers;
+- the servos (and the `bus.steppers`, where a plant hooks in) move every
+  `physics_dt`, and at every packet they receive.
+
+Nothing happens between calls: `advance(dt)` runs the board forward. A port
+on virtual time (sim://) calls it whenever the host sleeps or waits for bytes,
+so a 60 s climb costs only the CPU time of its events.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections import deque
+from collections.abc import Callable, Iterable
+
+from helisnake.native import ffi, lib
+from helisnake.sim.bus import VirtualBus, default_servos
+from helisnake.sim.servo import ERR_OVERLOAD, VirtualServo, baud_bps
+
+RESET_POWER_ON = 0x01      # MCUCSR PORF, as the AVR reports it
+TICK_S = 0.001
+Capture = Callable[[float, str, bytes], None]
+
+
+class InProcessBoard:
+    """The bridge core plus virtual servos; see the module docstring.
+
+    Fault injection: `loss` / `tx_loss` corrupt a bridge->host / host->bridge
+    frame on the wire with that probability (seeded, so runs repeat);
+    `bridge_silent_at` (s) kills the bridge's transmit line from then on;
+    `schedule(t, fn)` runs fn(board) at simulated time t (servo faults).
+    """
+
+    def __init__(self, servos: Iterable[VirtualServo] | None = None, *, host_bps: float = 115200,
+                 bits_per_byte: int = 10, physics_dt: float = 0.002, tx_ring: int = 64,
+                 seed: int = 0, loss: float = 0.0, tx_loss: float = 0.0,
+                 bridge_silent_at: float | None = None, eeprom: bytes | None = None) -> None:
+        self.bus = VirtualBus(default_servos() if servos is None else servos, bits_per_byte)
+        self.bits_per_byte = bits_per_byte
+        self.host_bps = float(host_bps)
+        self.physics_dt = physics_dt
+        self.tx_ring = tx_ring
+        self.loss, self.tx_loss = loss, tx_loss
+        self.bridge_silent_at = bridge_silent_at
+        self.capture: Capture | None = None
+        self.frames_corrupted = 0       # bridge->host frames damaged by `loss`
+        self.tx_frames_corrupted = 0    # host->bridge frames damaged by `tx_loss`
+        self.eeprom = eeprom            # the stored config image, as the AVR keeps it
+        self.now = 0.0
+        self._rng = random.Random(seed)
+        self._faults: list[tuple[float, int, Callable[[InProcessBoard], None]]] = []
+        self._b = ffi.new("hs_bridge_t *")
+        self._cfg = ffi.new("hs_config_t *")
+        self._txbuf = ffi.new("uint8_t[]", 256)
+        self._ticks = 0
+        self._next_phys = physics_dt
+        # host -> bridge line
+        self._up = bytearray()
+        self._up_t = 0.0            # arrival time of _up[0]
+        self._up_free = 0.0         # when the host's last queued byte is through
+        self._up_prev = 0
+        # bridge -> host line
+        self._down = bytearray()
+        self._down_t = 0.0
+        self._down_free = 0.0
+        self._down_prev = 0
+        self._refill_t = float("inf")
+        self.rx = bytearray()       # arrived at the host, not yet read
+        # bus
+        self._phase = "idle"        # idle, tx, await
+        self._tx_end = self._deadline = 0.0
+        self._tx_bytes = b""
+        self._tx_start = 0.0
+        self._tx_bps = 0.0
+        self._expect = False
+        self._timeout = 0.0
+        self._bus_rx: deque[tuple[float, int]] = deque()
+        self.reset(RESET_POWER_ON)
+
+    # ------------------------------------------------------------ board control
+    def reset(self, cause: int = RESET_POWER_ON) -> None:
+        """Restart the core as the AVR does: config from EEPROM, defaults when its CRC fails."""
+        lib.hs_config_defaults(self._cfg)
+        ok = False
+        if self.eeprom:
+            img = ffi.new("uint8_t[]", self.eeprom)
+            ok = lib.hs_config_deserialize(self._cfg, img, len(self.eeprom))
+            if not ok:
+                lib.hs_config_defaults(self._cfg)
+        lib.hs_bridge_init(self._b, self._cfg, cause, not ok)
+        self._phase = "idle"
+        self._bus_rx.clear()
+
+    def store_config(self, cfg_image: bytes) -> None:
+        self.eeprom = bytes(cfg_image)
+
+    def configure(self, joint_ids: Iterable[int], wheel_ids: Iterable[int], bus_baud: int | None = None) -> None:
+        """Store a config with this servo table in EEPROM, as a host CONFIG would, and reboot."""
+        joints, wheels = list(joint_ids), list(wheel_ids)
+        cfg = ffi.new("hs_config_t *")
+        lib.hs_config_defaults(cfg)
+        cfg.n_joints, cfg.n_wheels = len(joints), len(wheels)
+        for i, sid in enumerate(joints + wheels):
+            cfg.ids[i] = sid
+        if bus_baud is not None:
+            cfg.bus_baud = bus_baud
+        img = ffi.new("uint8_t[]", 64)
+        self.store_config(bytes(ffi.buffer(img, lib.hs_config_serialize(cfg, img, 64))))
+        self.reset(RESET_POWER_ON)
+
+    @property
+    def host_pending(self) -> int:
+        """Bytes written by the host that have not reached the bridge yet."""
+        return len(self._up)
+
+    def schedule(self, t: float, action: Callable[[InProcessBoard], None]) -> None:
+        """Run action(board) once simulated time reaches t seconds."""
+        self._faults.append((t, len(self._faults), action))
+        self._faults.sort()
+
+    def silence_servo(self, servo_id: int, at: float = 0.0) -> None:
+        """The servo stops answering from time `at`."""
+        self.schedule(at, lambda b: setattr(b.bus.servo(servo_id).faults, "silent", True))
+
+    def overload_servo(self, servo_id: int, at: float = 0.0) -> None:
+        """The servo reports the overload error bit from time `at` (and, as its Shutdown
+        register says by default, drops torque)."""
+        def trip(b: InProcessBoard) -> None:
+            b.bus.servo(servo_id).faults.error_bits |= ERR_OVERLOAD
+        self.schedule(at, trip)
+
+    @property
+    def host_byte_s(self) -> float:
+        return self.bits_per_byte / self.host_bps
+
+    # ------------------------------------------------------------ host side
+    def host_write(self, data: bytes) -> None:
+        """Bytes from the host's UART, sent back to back from now on."""
+        if not data:
+            return
+        data = bytearray(data)
+        if self.tx_loss:
+            self._corrupt(data, "_up_prev", up=True)
+        bt = self.host_byte_s
+        if not self._up:
+            self._up_t = max(self.now, self._up_free) + bt
+        self._up += data
+        self._up_free = self._up_t + (len(self._up) - 1) * bt
+
+    def host_read(self, n: int) -> bytes:
+        out = bytes(self.rx[:n])
+        del self.rx[:n]
+        return out
+
+    # ------------------------------------------------------------ time
+    def advance(self, dt: float) -> None:
+        """Run the board dt seconds forward."""
+        self.run_until(self.now + dt)
+
+    def run_until(self, t_end: float, until: Callable[[], bool] | None = None) -> bool:
+        """Run to t_end, or until `until()` is true after some event (returns True then)."""
+        while True:
+            t = self._next_event()
+            if t > t_end:
+                break
+            if t > self.now:
+                self.now = t
+            self._events(self.now)
+            if until is not None and until():
+                return True
+        if t_end > self.now:
+            self.now = t_end
+            self._events(t_end)
+        return until() if until is not None else False
+
+    def _next_event(self) -> float:
+        t = (self._ticks + 1) * TICK_S
+        if self._next_phys < t:
+            t = self._next_phys
+        if self._up and self._up_t < t:
+            t = self._up_t
+        if self._down and self._down_t < t:
+            t = self._down_t
+        if self._refill_t < t:
+            t = self._refill_t
+        if self._phase == "tx" and self._tx_end < t:
+            t = self._tx_end
+        elif self._phase == "await" and self._deadline < t:
+            t = self._deadline
+        if self._bus_rx and self._bus_rx[0][0] < t:
+            t = self._bus_rx[0][0]
+        if self._faults and self._faults[0][0] < t:
+            t = self._faults[0][0]
+        return t
+
+    def _events(self, now: float) -> None:
+        b = self._b
+        while self._faults and self._faults[0][0] <= now:
+            self._faults.pop(0)[2](self)
+        if self._up and self._up_t <= now:
+            bt = self.host_byte_s
+            n = min(len(self._up), int((now - self._up_t) / bt + 1e-9) + 1)
+            for byte in self._up[:n]:
+                lib.hs_bridge_host_rx(b, byte)
+            del self._up[:n]
+            self._up_t += n * bt
+        if self._phase == "tx" and self._tx_end <= now:
+            self._bus_transmitted(now)
+        while self._bus_rx and self._bus_rx[0][0] <= now:
+            _, byte = self._bus_rx.popleft()
+            if lib.hs_bridge_bus_rx(b, byte) and self._phase == "await":
+                self._phase = "idle"
+        if self._phase == "await" and self._deadline <= now:
+            lib.hs_bridge_bus_timeout(b)
+            self._phase = "idle"
+        while (self._ticks + 1) * TICK_S <= now:
+            self._ticks += 1
+            lib.hs_bridge_tick_ms(b, 1)
+        while self._next_phys <= now:
+            self.bus.advance_to(self._next_phys)
+            self._next_phys += self.physics_dt
+        self._service(now)
+        self._deliver(now)
+
+    def _service(self, now: float) -> None:
+        b = self._b
+        if self._phase == "idle":
+            x = lib.hs_bridge_bus_next(b)
+            if x != ffi.NULL:
+                self._tx_bytes = bytes(ffi.buffer(x.bytes, x.len))
+                self._tx_bps = baud_bps(x.baud)
+                self._tx_start = now
+                self._tx_end = now + len(self._tx_bytes) * self.bus.byte_time(self._tx_bps)
+                self._expect = bool(x.expect_reply)
+                self._timeout = x.reply_timeout_us * 1e-6
+                self._phase = "tx"
+                if self.capture:
+                    self.capture(now, "bus_tx", self._tx_bytes)
+        if lib.hs_bridge_take_config_write(b, self._cfg):
+            img = ffi.new("uint8_t[]", 64)
+            n = lib.hs_config_serialize(self._cfg, img, 64)
+            self.store_config(bytes(ffi.buffer(img, n)))
+        self._refill(now)
+
+    def _bus_transmitted(self, now: float) -> None:
+        """The last stop bit has left: servos act on the packet; the reply timer starts."""
+        replies = self.bus.receive_bytes(self._tx_bytes, self._tx_start, self._tx_bps)
+        for r in replies:
+            bt = self.bus.byte_time(r.bps)
+            if self.capture:
+                self.capture(r.start, "bus_rx", r.data)
+            arrivals = [(r.start + (k + 1) * bt, byte) for k, byte in enumerate(r.data)]
+            self._bus_rx = deque(sorted([*self._bus_rx, *arrivals], key=lambda e: e[0]))
+        if self._expect:
+            self._phase = "await"
+            self._deadline = now + self._timeout
+        else:
+            lib.hs_bridge_bus_sent(self._b)
+            self._phase = "idle"
+
+    def _refill(self, now: float) -> None:
+        """Top up the UART TX ring from the core's host TX buffer."""
+        bt = self.host_byte_s
+        started = 0
+        if self._down and now >= self._down_t - bt:
+            started = min(len(self._down), int((now - self._down_t + bt) / bt + 1e-9) + 1)
+        room = self.tx_ring - (len(self._down) - started)
+        self._refill_t = float("inf")
+        if room <= 0:
+            self._refill_t = self._down_t + (len(self._down) - self.tx_ring) * bt
+            return
+        n = lib.hs_bridge_host_tx(self._b, self._txbuf, room)
+        if not n:
+            return
+        data = bytearray(ffi.buffer(self._txbuf, n))
+        if self.loss:
+            self._corrupt(data, "_down_prev", up=False)
+        if not self._down:
+            self._down_t = max(now, self._down_free) + bt
+        self._down += data
+        self._down_free = self._down_t + (len(self._down) - 1) * bt
+        if n == room:  # more may be waiting: come back when the ring has drained
+            self._refill_t = self._down_t + (len(self._down) - self.tx_ring // 2) * bt
+
+    def _deliver(self, now: float) -> None:
+        """Bytes whose last stop bit has reached the host."""
+        if not self._down or now < self._down_t:
+            return
+        bt = self.host_byte_s
+        n = min(len(self._down), int((now - self._down_t) / bt + 1e-9) + 1)
+        silent = self.bridge_silent_at
+        keep = n if silent is None else max(0, min(n, math.ceil((silent - self._down_t) / bt - 1e-9)))
+        self.rx += self._down[:keep]
+        del self._down[:n]
+        self._down_t += n * bt
+
+    def _corrupt(self, data: bytearray, prev_attr: str, up: bool) -> None:
+        """Damage whole frames with probability loss: flip a bit of the COBS code byte
+        that starts them (never into 0x00, so no frame boundary moves)."""
+        p = self.tx_loss if up else self.loss
+        prev = getattr(self, prev_attr)
+        for k, byte in enumerate(data):
+            if byte and not prev and self._rng.random() < p:
+                data[k] = byte ^ 0x01 if byte ^ 0x01 else byte ^ 0x02
+                if up:
+                    self.tx_frames_corrupted += 1
+                else:
+                    self.frames_corrupted += 1
+            prev = byte
+        setattr(self, prev_attr, prev)
+
+    # ------------------------------------------------------------ inspection
+    @property
+    def core(self):  # noqa: ANN201 - the cffi struct, for tests
+        """The core's state (hs_bridge_t), read-only by convention."""
+        return self._b
+
+    def servo(self, servo_id: int) -> VirtualServo:
+        return self.bus.servo(servo_id)
