@@ -1,0 +1,149 @@
+"""The ATmega128 firmware builds warning-free within budget, and the flash and
+fuse targets run exactly the avrdude commands documented in firmware/README.md."""
+from __future__ import annotations
+
+import re
+import shlex
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+REQUIRED_CFLAGS = ["-mmcu=atmega128", "-DF_CPU=16000000UL", "-Os", "-std=c99", "-Wall", "-Wextra",
+                   "-Werror", "-ffunction-sections", "-fdata-sections", "-MMD", "-MP"]
+
+
+def make(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    r = subprocess.run(["make", "--no-print-directory", *args], cwd=ROOT, capture_output=True, text=True)
+    if check and r.returncode:
+        pytest.fail(f"make {' '.join(args)} failed:\n{r.stdout}\n{r.stderr}")
+    return r
+
+
+@pytest.fixture(scope="module")
+def build(tmp_path_factory) -> tuple[Path, str]:
+    """A from-scratch build in its own folder, so every source is compiled here."""
+    out = tmp_path_factory.mktemp("fw")
+    r = make("firmware", f"FW_BUILD={out}")
+    return out, r.stdout + r.stderr
+
+
+def objdump(*args: str) -> str:
+    return subprocess.run(["avr-objdump", *args], check=True, capture_output=True, text=True).stdout
+
+
+def test_builds_warning_free_with_the_required_flags(build):
+    out, log = build
+    assert "warning" not in log.lower()
+    compiles = [shlex.split(line) for line in log.splitlines() if line.startswith("avr-gcc") and " -c " in line]
+    sources = {c[c.index("-c") + 1] for c in compiles}
+    expected = {str(p.relative_to(ROOT)) for d in ("firmware/core", "firmware/avr") for p in (ROOT / d).glob("*.c")}
+    assert sources == expected
+    for c in compiles:
+        assert set(REQUIRED_CFLAGS) <= set(c)
+    link = next(line for line in log.splitlines() if line.startswith("avr-gcc") and " -c " not in line)
+    assert "--gc-sections" in link and "--undefined=_mmcu" in link
+    assert (out / "helisnake.elf").is_file() and (out / "helisnake.hex").is_file()
+    assert list((out / "obj").rglob("*.d")), "no dependency files"
+
+
+def test_elf_carries_mmcu_section_and_hex_holds_only_flash(build):
+    out, _ = build
+    headers = objdump("-h", str(out / "helisnake.elf"))
+    mmcu = re.search(r"\.mmcu\s+([0-9a-f]+)\s+([0-9a-f]+)", headers)
+    assert mmcu and int(mmcu.group(2), 16) == 0x910000
+    text = int(re.search(r"\.text\s+([0-9a-f]+)", headers).group(1), 16)
+    data = re.search(r"\.data\s+([0-9a-f]+)", headers)
+    flash_bytes = text + (int(data.group(1), 16) if data else 0)
+
+    base, top, total = 0, 0, 0
+    for line in (out / "helisnake.hex").read_text().split():
+        n, addr, kind = int(line[1:3], 16), int(line[3:7], 16), int(line[7:9], 16)
+        if kind == 0:
+            top = max(top, base + addr + n)
+            total += n
+        elif kind == 2:
+            base = int(line[9:13], 16) << 4
+        elif kind == 4:
+            base = int(line[9:13], 16) << 16
+    assert total == flash_bytes
+    assert top <= 128 * 1024
+
+
+def test_rs485_driver_released_only_by_the_txc_interrupt(build):
+    """cbi PORTE, 2 (DE low) appears only at init and in USART1_TX_vect (__vector_32)."""
+    out, _ = build
+    func, clears, sets = None, set(), set()
+    for line in objdump("-d", str(out / "helisnake.elf")).splitlines():
+        m = re.match(r"^[0-9a-f]+ <([^>.][^>]*)>:$", line)
+        if m:
+            func = m.group(1)
+        elif re.search(r"\tcbi\t0x03, 2\b", line):
+            clears.add(func)
+        elif re.search(r"\tsbi\t0x03, 2\b", line):
+            sets.add(func)
+    assert clears == {"pins_init", "__vector_32"}
+    assert sets == {"uart_bus_send"}
+
+
+def size_figures(text: str) -> dict[str, int]:
+    figures = {}
+    for key, label in (("flash", "flash"), ("sram", "static SRAM"), ("stack", "stack"), ("free", "SRAM free")):
+        m = re.search(rf"^{label}\s+(\d+) B", text, re.M)
+        assert m, f"no {label} line in:\n{text}"
+        figures[key] = int(m.group(1))
+    return figures
+
+
+def test_size_within_budget(build):
+    out, _ = build
+    r = make("size", f"FW_BUILD={out}")
+    f = size_figures(r.stdout)
+    sizes = subprocess.run(["avr-size", "-A", str(out / "helisnake.elf")], check=True,
+                           capture_output=True, text=True).stdout
+    sec = {p[0]: int(p[1]) for p in (line.split() for line in sizes.splitlines()) if len(p) == 3 and p[1].isdigit()}
+    assert f["flash"] == sec[".text"] + sec.get(".data", 0) <= 32 * 1024
+    assert f["sram"] == sec.get(".data", 0) + sec[".bss"] + sec.get(".noinit", 0) <= 2 * 1024
+    # main's own frame and one interrupt's register save are a floor for the worst case
+    assert 40 < f["stack"] and f["sram"] + f["stack"] + f["free"] == 4096 and f["free"] > 0
+
+
+def test_flash_runs_avrdude_with_verification():
+    r = make("-n", "flash", "PROGRAMMER=usbasp", "PORT=/dev/ttyUSB0")
+    lines = [line for line in r.stdout.splitlines() if line.startswith("avrdude")]
+    assert lines == ["avrdude -p m128 -c usbasp -P /dev/ttyUSB0 -U flash:w:firmware/build/helisnake.hex:i"]
+    assert "-V" not in shlex.split(lines[0])  # avrdude verifies unless told -V
+
+
+@pytest.mark.parametrize("target", ["flash", "fuses"])
+def test_programming_needs_programmer_and_port(target):
+    r = make("-n", target, check=False)
+    assert r.returncode != 0 and "PROGRAMMER is not set" in r.stderr
+    r = make("-n", target, "PROGRAMMER=usbasp", check=False)
+    assert r.returncode != 0 and "PORT is not set" in r.stderr
+
+
+def test_fuses_select_16mhz_crystal_and_disable_m103c():
+    r = make("-n", "fuses", "PROGRAMMER=avrisp2", "PORT=usb")
+    lines = [line for line in r.stdout.splitlines() if line.startswith("avrdude")]
+    assert len(lines) == 1
+    cmd = shlex.split(lines[0])
+    assert cmd[:7] == ["avrdude", "-p", "m128", "-c", "avrisp2", "-P", "usb"]
+    fuse = {}
+    for i, a in enumerate(cmd):
+        if a == "-U":
+            mem, op, val, fmt = cmd[i + 1].split(":")
+            assert op == "w" and fmt == "m"
+            fuse[mem] = int(val, 0)
+    lo, hi, ext = fuse["lfuse"], fuse["hfuse"], fuse["efuse"]
+    programmed = lambda byte, bit: not (byte >> bit) & 1  # noqa: E731  (AVR fuses: 0 = programmed)
+    assert lo & 0x0F == 0x0F                          # CKSEL3..0 = 1111: external crystal
+    assert (lo >> 4) & 0x3 == 0x3                     # SUT = 11: 16K CK + 65 ms, slowly rising power
+    assert programmed(lo, 6) and programmed(lo, 7)    # BODEN on, BODLEVEL 4.0 V
+    assert programmed(hi, 4)                          # CKOPT: full-swing oscillator, needed above 8 MHz
+    assert programmed(hi, 5)                          # SPIEN: ISP stays usable
+    assert not programmed(hi, 6) and not programmed(hi, 7)  # JTAG and OCD off
+    assert not programmed(hi, 0)                      # BOOTRST off: reset vector at 0
+    assert not programmed(ext, 1)                     # M103C off: ATmega128 mode
+    assert programmed(ext, 0)                         # WDTON: watchdog always on
