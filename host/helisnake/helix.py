@@ -114,8 +114,9 @@ def make_helix(
 
     half = link_length * math.cos(pitch) / 2.0  # half the link's horizontal projection
     # A link whose horizontal projection reaches the helix diameter cannot wrap:
-    # its chord would not fit in the circle, and as a tangent it would turn the
-    # coil by 90° or more per link, fewer than four contacts per turn.
+    # as a chord it would not fit in the circle, and as a tangent it would turn
+    # the coil by 90° or more per link, fewer than four links per turn with the
+    # joints √2 R out. (The paper robot's ±100° joints give out at 92-100° anyway.)
     if half >= R:
         raise GeometryError(
             f"link too long for the radius: L cos φ = {2 * half:.4g} m must be < 2R = {2 * R:.4g} m"
