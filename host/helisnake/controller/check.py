@@ -74,7 +74,7 @@ def check_servos(link, robot: Robot, limits: HealthLimits, goal_angles: list[np.
                                     f"outside its angle limits {cw}-{ccw}")
                     break
     for state in link.read_telemetry():
-        fault = servo_fault(state, limits, labels.get(state.index, f"servo {state.index}"))
+        fault = servo_fault(state, limits, labels[state.index], ids[state.index])
         if fault is not None:
             problems.append(fault.message)
     return problems

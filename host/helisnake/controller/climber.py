@@ -123,6 +123,7 @@ class Climber:
             self.grip = shape_trajectory(robot, plan.pitch, kappa, 1.0 / (self.helix.radius - plan.squeeze),
                                          plan.wrap_speed, what="grip")
         self.labels = servo_labels(robot)
+        self.ids = [int(i) for i in robot.joint_ids.ravel()] + [int(i) for i in robot.wheel_ids]
         n_j = robot.joint_ids.size
         self.n_joints, self.n_servos = n_j, n_j + robot.links
         self.result = ClimbResult()
@@ -282,7 +283,7 @@ class Climber:
             if self._seen.get(index) == state.time:
                 continue
             self._seen[index] = state.time
-            fault = servo_fault(state, self.limits, self.labels.get(index, f"servo {index}"))
+            fault = servo_fault(state, self.limits, self.labels[index], self.ids[index])
             if fault is not None:
                 return fault
         return None

@@ -42,13 +42,12 @@ class Fault:
         return self.message
 
 
-def servo_fault(t: Any, limits: HealthLimits, label: str) -> Fault | None:
+def servo_fault(t: Any, limits: HealthLimits, label: str, sid: int) -> Fault | None:
     """The first problem in one servo's telemetry sample, or None.
 
     `t` is a link ServoState: answered, error bits, torque (N·m), voltage (V),
-    temperature (°C).
+    temperature (°C). `sid` is the servo's bus id from the robot description.
     """
-    sid = int(t.id)
     if not t.answered:
         return Fault("servo_timeout", f"{label} (id {sid}) did not answer", sid)
     bits = int(t.error)

@@ -20,9 +20,10 @@ NAN = math.nan
 
 
 class Recorder:
-    """Observer for Climber: logs, displays and measures the climb."""
+    """Observer for Climber: logs, displays and measures the climb. `lock` guards the
+    plant when a simulator thread steps it (simavr://)."""
 
-    def __init__(self, plant_hook: Any = None, lock: Any = None,  # lock: the sim port's, if any log: IO[str] | None = None,
+    def __init__(self, plant_hook: Any = None, lock: Any = None, log: IO[str] | None = None,
                  display: IO[str] | None = None, tty: bool = False, target_speed: float = NAN) -> None:
         self.hook = plant_hook
         self.lock = lock if lock is not None else nullcontext()
