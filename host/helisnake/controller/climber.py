@@ -70,6 +70,7 @@ class Cycle:
     odometry: float  # m climbed by odometry
     joint_goal: np.ndarray  # (n-1, 3) rad commanded
     joint_present: np.ndarray  # (n-1, 3) rad, latest telemetry (NaN until read)
+    joint_error: np.ndarray  # (n-1, 3) rad, latest telemetry minus the goal when it was asked for
     load_max: float  # fraction of stall, latest telemetry
     voltage_min: float
     temp_max: float
@@ -135,6 +136,7 @@ class Climber:
         self._seen: dict[int, float] = {}  # table index -> time of the telemetry already checked
         self._failsafes = 0
         self._last_t = 0.0
+        self._goal_at_read = np.full(n_j, np.nan)  # goal when each joint's telemetry was asked for
 
     # ---------------------------------------------------------------- public
     def run(self) -> ClimbResult:
@@ -263,6 +265,8 @@ class Climber:
     def _cycle(self, period: float, send: bool = True) -> None:
         """One servo's telemetry asked for, what arrived checked, then sleep to the period."""
         start = self._now()
+        if self._next_read < self.n_joints:
+            self._goal_at_read[self._next_read] = self.goal.flat[self._next_read]
         self.link.request_telemetry([self._next_read])
         self._next_read = (self._next_read + 1) % self.n_servos
         self.link.sleep(max(0.0, start + period - self._now()))
@@ -311,6 +315,7 @@ class Climber:
             t=self._now(), phase=self._phase, wheel_cmd=self.wheel_cmd,
             wheel_meas=self._wheel_meas(), odometry=self.odometry, joint_goal=self.goal.copy(),
             joint_present=self._present(),
+            joint_error=self._present() - self._goal_at_read.reshape(-1, 3),
             load_max=max((abs(s.torque) / 3.7 for s in states), default=math.nan),
             voltage_min=min((s.voltage for s in states), default=math.nan),
             temp_max=max((s.temperature for s in states), default=math.nan),

@@ -53,7 +53,7 @@ class Recorder:
             self.climb_end = (state.t, state.height)
             self.max_slip_ratio = max(self.max_slip_ratio, state.slip_ratio)
             self.max_slip = max(self.max_slip, state.slip)
-        err = np.abs(c.joint_goal - c.joint_present)
+        err = np.abs(c.joint_error)
         known = err[np.isfinite(err)]
         if self.log is not None:
             self.log.write(LogRow(
