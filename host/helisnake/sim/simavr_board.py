@@ -66,9 +66,9 @@ def read_pin_map(path: Path = PINS_H) -> PinMap:
 
 @dataclass(frozen=True)
 class BusByte:
-    """A byte the firmware wrote to UDR1. `start` is when its start bit went on the
-    wire (after the byte before it); `heard` is False when the driver was off for
-    any part of it."""
+    """A byte the firmware wrote to UDR1, on the wire from `start` to `end` (simavr
+    starts it at the UDR write and raises TXC at `end`); `heard` is False when
+    the driver was off for any part of it."""
     cycle: int
     start: int
     end: int
@@ -110,7 +110,7 @@ class SimavrBoard:
         self.resets: list[int] = []
         self.record_host_tx = False
         self._pending: list[BusByte] = []
-        self._line_free = 0
+        self._host_line_free = 0
         self._de = 0
 
     # --- time -------------------------------------------------------------
@@ -132,12 +132,16 @@ class SimavrBoard:
         return int(round(self.frequency * BITS_PER_BYTE / bps))
 
     # --- host link ----------------------------------------------------------
-    def host_write(self, data: bytes) -> None:
-        """Queue bytes from the host; they arrive paced at the host line rate."""
+    def host_write(self, data: bytes) -> int:
+        """Queue bytes from the host; they arrive paced at the host line rate.
+        Returns the cycle at which the last one's stop bit will have arrived."""
         if self.capture:
             self.capture.host_in(self.cycle, bytes(data))
+        start = max(self.cycle + 1, self._host_line_free)
+        self._host_line_free = start + len(data) * self.byte_cycles(self.host_baud)
         self._host_in.extend(data)
         self._feed_host()
+        return self._host_line_free
 
     def host_read(self, n: int = -1) -> bytes:
         n = len(self._host_out) if n < 0 else min(n, len(self._host_out))
@@ -220,11 +224,11 @@ class SimavrBoard:
                     if self.capture:
                         self.capture.host_out(cyc, e.value)
                 elif kind == EV_BUS_TX:
+                    # simavr times each byte from its UDR write (its TXC fires one
+                    # byte-time later), so that is the wire time on the same clock
                     bps = float(e.aux)
-                    start = max(cyc, self._line_free)
-                    end = start + self.byte_cycles(bps)
-                    self._line_free = end
-                    self._pending.append(BusByte(cyc, start, end, e.value, bps, bool(self._de)))
+                    end = cyc + self.byte_cycles(bps)
+                    self._pending.append(BusByte(cyc, cyc, end, e.value, bps, bool(self._de)))
                 elif kind == EV_PIN:
                     if e.aux == TAG_DE:
                         if not e.value:
