@@ -1,0 +1,305 @@
+"""`helisnake servo ...`: servo setup through the bridge's PASSTHROUGH.
+
+A factory-fresh DX-117 or RX-28 answers at id 1 and 57142 bit/s (the "57600"
+setting). "No status packet" is almost always a baud or id mismatch, so
+`scan` tries every id at every standard Dynamixel baud rate (`--all-bauds`:
+every register value). Each write is read back before the tool says it worked.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+from helisnake.errors import ConfigError, HelisnakeError
+from helisnake.link import BridgeClient, DxlStatus, ServoNoReply, dxl_baud_value, dxl_bps
+
+PING, READ, WRITE = 0x01, 0x02, 0x03
+ADDR_MODEL, ADDR_ID, ADDR_BAUD, ADDR_CW_LIMIT, ADDR_TORQUE, ADDR_PRESENT_POSITION = 0, 3, 4, 6, 24, 36
+MODELS = {117: "DX-117", 28: "RX-28"}
+# The ROBOTIS baud table (value: nominal bit/s), fastest first; 34 is the factory setting.
+STANDARD_BAUDS = {1: 1_000_000, 3: 500_000, 4: 400_000, 7: 250_000, 9: 200_000,
+                  16: 115_200, 34: 57_600, 103: 19_200, 207: 9_600}
+ERROR_BITS = ((0x01, "input voltage"), (0x02, "angle limit"), (0x04, "overheating"),
+              (0x08, "range"), (0x10, "checksum"), (0x20, "overload"), (0x40, "instruction"))
+UNITS_PER_DEG = 1024.0 / 300.0
+
+
+class SetupError(HelisnakeError):
+    """A setup step failed; the message says what to check."""
+
+
+def errors_text(err: int) -> str:
+    names = [n for bit, n in ERROR_BITS if err & bit]
+    return "none" if not names else ", ".join(names)
+
+
+def baud_arg(text: str) -> int:
+    """A bus baud in bit/s (57600, 1000000, 1M, 115.2k) to its Dynamixel register value."""
+    t = text.strip().lower()
+    scale = 1e6 if t.endswith("m") else 1e3 if t.endswith("k") else 1.0
+    try:
+        bps = float(t.rstrip("mk")) * scale
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a baud rate: '{text}' (e.g. 57600 or 1M)") from None
+    if not math.isfinite(bps) or bps <= 0:
+        raise argparse.ArgumentTypeError(f"not a baud rate: '{text}'")
+    try:
+        return dxl_baud_value(bps)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def id_arg(text: str) -> int:
+    try:
+        v = int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a servo id: '{text}'") from None
+    if not 0 <= v <= 253:
+        raise argparse.ArgumentTypeError(f"servo id {v} outside 0..253 (254 is broadcast)")
+    return v
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "servo", help="servo setup tools (scan, ping, set-id, baud, wheel-mode, ...) via the bridge",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="servo_command", metavar="ACTION", required=True)
+
+    def action(name: str, func: Callable[[BridgeClient, argparse.Namespace], int], text: str,
+               needs_id: bool = True) -> argparse.ArgumentParser:
+        a = sub.add_parser(name, help=text, description=text)
+        a.add_argument("--port", default="sim://", metavar="URL",
+                       help="the bridge: /dev/ttyUSB0, COM3, sim://..., simavr://... (default sim://)")
+        a.add_argument("--host-baud", type=int, default=115200, metavar="BPS",
+                       help="host link rate, bit/s (default 115200)")
+        if needs_id:
+            a.add_argument("--id", type=id_arg, default=1, help="servo id (default 1, the factory id)")
+            a.add_argument("--baud", type=baud_arg, default=None, metavar="BPS",
+                           help="bus baud the servo listens at, bit/s (default: the bridge's bus baud)")
+        a.set_defaults(func=lambda args: _run(args, func))
+        return a
+
+    s = action("scan", cmd_scan, "find every servo: ping each id at each standard baud", needs_id=False)
+    s.add_argument("--ids", default="0-253", metavar="A-B", help="id range to try (default 0-253)")
+    s.add_argument("--baud", type=baud_arg, action="append", metavar="BPS",
+                   help="try only this baud (repeatable; default: every standard baud)")
+    s.add_argument("--all-bauds", action="store_true", help="try every baud register value 0..254")
+    action("ping", cmd_ping, "ping one servo; print its model, firmware and error bits")
+    a = action("set-id", cmd_set_id, "give a servo a new id (checks the new id is free)")
+    a.add_argument("--new-id", type=id_arg, required=True, help="the id to store")
+    a = action("baud", cmd_baud, "set a servo's bus baud rate")
+    a.add_argument("--to", type=baud_arg, required=True, metavar="BPS", help="new baud, bit/s (e.g. 1M)")
+    action("wheel-mode", cmd_wheel_mode, "endless rotation (RX-28 only): both angle limits 0")
+    a = action("joint-mode", cmd_joint_mode, "position control: angle limits back to a range")
+    a.add_argument("--cw", type=int, default=0, help="CW angle limit, position units (default 0)")
+    a.add_argument("--ccw", type=int, default=1023, help="CCW angle limit, position units (default 1023)")
+    action("calibrate", cmd_calibrate,
+           "read the present position and print it as a robot-file offset_deg")
+    a = action("torque", cmd_torque, "switch a servo's torque on or off")
+    a.add_argument("state", choices=("on", "off"))
+
+
+def _run(args: argparse.Namespace, func: Callable[[BridgeClient, argparse.Namespace], int]) -> int:
+    with BridgeClient.open(args.port, baudrate=args.host_baud) as link:
+        if link.warning:
+            print(f"warning: {link.warning}", file=sys.stderr)
+        return func(link, args)
+
+
+# ---------------------------------------------------------------- primitives
+def ping(link: BridgeClient, servo_id: int, baud: int | None) -> DxlStatus | None:
+    """The servo's PING status, or None when it stays silent."""
+    try:
+        return link.passthrough(servo_id, PING, b"", baud)
+    except ServoNoReply:
+        return None
+
+
+def read(link: BridgeClient, servo_id: int, baud: int | None, addr: int, n: int) -> bytes:
+    st = link.passthrough(servo_id, READ, bytes([addr, n]), baud)
+    if st is None or len(st.params) != n:
+        raise SetupError(f"servo {servo_id}: READ of {n} byte(s) at address {addr} returned "
+                         f"{st.params.hex(' ') if st else 'nothing'} (error bits: "
+                         f"{errors_text(st.error) if st else 'n/a'})")
+    return st.params
+
+
+def write(link: BridgeClient, servo_id: int, baud: int | None, addr: int, data: bytes,
+          expect_reply: bool = True) -> None:
+    try:
+        st = link.passthrough(servo_id, WRITE, bytes([addr]) + data, baud)
+    except ServoNoReply:
+        if expect_reply:
+            raise
+        return
+    if st is not None and st.error & ~0x20:
+        raise SetupError(f"servo {servo_id} refused the write at address {addr}: "
+                         f"error bits {errors_text(st.error)}")
+
+
+def _where(link: BridgeClient, baud: int | None) -> str:
+    value = baud if baud is not None else (link.identity.bus_baud if link.identity else 1)
+    return f"{dxl_bps(value):.0f} bit/s (baud value {value})"
+
+
+def _need(link: BridgeClient, servo_id: int, baud: int | None) -> DxlStatus:
+    st = ping(link, servo_id, baud)
+    if st is None:
+        raise SetupError(f"servo {servo_id} does not answer at {_where(link, baud)}: check power and "
+                         f"wiring, or run `helisnake servo scan` to find its id and baud")
+    return st
+
+
+def model_of(link: BridgeClient, servo_id: int, baud: int | None) -> tuple[int, int]:
+    """(model number, firmware version)."""
+    data = read(link, servo_id, baud, ADDR_MODEL, 3)
+    return data[0] | data[1] << 8, data[2]
+
+
+def describe(link: BridgeClient, servo_id: int, baud: int | None, st: DxlStatus) -> str:
+    model, fw = model_of(link, servo_id, baud)
+    name = MODELS.get(model, f"unknown model {model}")
+    return (f"id {servo_id} at {_where(link, baud)}: {name} (model {model}), firmware {fw}, "
+            f"error bits: {errors_text(st.error)}")
+
+
+# ---------------------------------------------------------------- actions
+def _parse_range(text: str) -> range:
+    try:
+        lo, _, hi = text.partition("-")
+        r = range(int(lo), int(hi or lo) + 1)
+    except ValueError:
+        raise ConfigError(f"--ids {text!r}: want A-B, e.g. 0-253") from None
+    if not r or r.start < 0 or r.stop > 254:
+        raise ConfigError(f"--ids {text!r}: ids run 0..253")
+    return r
+
+
+@contextmanager
+def _progress() -> Iterator[Callable[[str], None]]:
+    tty = sys.stderr.isatty()
+    last = [""]
+
+    def show(text: str) -> None:
+        if tty:
+            sys.stderr.write("\r" + text.ljust(len(last[0])))
+            sys.stderr.flush()
+        elif text.endswith("..."):
+            print(text, file=sys.stderr)
+        last[0] = text
+    try:
+        yield show
+    finally:
+        if tty and last[0]:
+            sys.stderr.write("\n")
+
+
+def cmd_scan(link: BridgeClient, args: argparse.Namespace) -> int:
+    ids = _parse_range(args.ids)
+    bauds = list(range(255)) if args.all_bauds else (args.baud or list(STANDARD_BAUDS))
+    found = []
+    with _progress() as show:
+        for b in bauds:
+            show(f"scanning {dxl_bps(b):.0f} bit/s (value {b})...")
+            for i in ids:
+                if i % 16 == 0:
+                    show(f"scanning {dxl_bps(b):.0f} bit/s (value {b}): id {i}/{ids[-1]}")
+                st = ping(link, i, b)
+                if st is not None:
+                    found.append((i, b, st))
+    for i, b, st in found:
+        print(f"found {describe(link, i, b, st)}")
+    if not found:
+        print(f"no servo answered ({len(ids)} ids x {len(bauds)} baud rates): check the servo power "
+              f"supply and the RS-485 wiring (D+/D- swapped?)")
+        return 1
+    print(f"{len(found)} servo(s) found")
+    return 0
+
+
+def cmd_ping(link: BridgeClient, args: argparse.Namespace) -> int:
+    print(describe(link, args.id, args.baud, _need(link, args.id, args.baud)))
+    return 0
+
+
+def cmd_set_id(link: BridgeClient, args: argparse.Namespace) -> int:
+    old, new, baud = args.id, args.new_id, args.baud
+    if old == new:
+        raise SetupError(f"servo already has id {new}")
+    _need(link, old, baud)
+    if ping(link, new, baud) is not None:
+        raise SetupError(f"id {new} is taken: another servo answers at it on {_where(link, baud)}; "
+                         f"two servos with one id would garble every reply")
+    write(link, old, baud, ADDR_ID, bytes([new]), expect_reply=False)  # the reply comes from the new id
+    if ping(link, new, baud) is None:
+        raise SetupError(f"servo {old} did not come back as id {new}; run `helisnake servo scan`")
+    print(f"servo {old} is now id {new} (at {_where(link, baud)})")
+    return 0
+
+
+def cmd_baud(link: BridgeClient, args: argparse.Namespace) -> int:
+    sid, baud, to = args.id, args.baud, args.to
+    _need(link, sid, baud)
+    write(link, sid, baud, ADDR_BAUD, bytes([to]), expect_reply=False)  # it may answer at either rate
+    if ping(link, sid, to) is None:
+        raise SetupError(f"servo {sid} does not answer at {_where(link, to)} after the change; "
+                         f"run `helisnake servo scan`")
+    print(f"servo {sid} now listens at {_where(link, to)}")
+    if link.identity and to != link.identity.bus_baud:
+        print(f"note: the bridge's bus runs at {_where(link, None)}; use --baud with later commands "
+              f"or configure the bridge to match")
+    return 0
+
+
+def cmd_wheel_mode(link: BridgeClient, args: argparse.Namespace) -> int:
+    sid, baud = args.id, args.baud
+    _need(link, sid, baud)
+    model, _ = model_of(link, sid, baud)
+    if model != 28:
+        raise SetupError(f"servo {sid} is a {MODELS.get(model, f'model {model}')}: only the RX-28 "
+                         f"has wheel mode (the DX-117 would stall against its angle limits)")
+    return _set_limits(link, sid, baud, 0, 0, "wheel mode (endless rotation)")
+
+
+def cmd_joint_mode(link: BridgeClient, args: argparse.Namespace) -> int:
+    if not 0 <= args.cw < args.ccw <= 1023:
+        raise ConfigError(f"--cw {args.cw} / --ccw {args.ccw}: need 0 <= cw < ccw <= 1023")
+    _need(link, args.id, args.baud)
+    return _set_limits(link, args.id, args.baud, args.cw, args.ccw,
+                       f"joint mode (angle limits {args.cw}..{args.ccw})")
+
+
+def _set_limits(link: BridgeClient, sid: int, baud: int | None, cw: int, ccw: int, what: str) -> int:
+    write(link, sid, baud, ADDR_CW_LIMIT, cw.to_bytes(2, "little") + ccw.to_bytes(2, "little"))
+    back = read(link, sid, baud, ADDR_CW_LIMIT, 4)
+    if (back[0] | back[1] << 8, back[2] | back[3] << 8) != (cw, ccw):
+        raise SetupError(f"servo {sid}: angle limits read back as {back.hex(' ')}, not {cw}/{ccw}")
+    print(f"servo {sid} is in {what}")
+    return 0
+
+
+def cmd_calibrate(link: BridgeClient, args: argparse.Namespace) -> int:
+    _need(link, args.id, args.baud)
+    data = read(link, args.id, args.baud, ADDR_PRESENT_POSITION, 2)
+    pos = data[0] | data[1] << 8
+    deg = (pos - 512) / UNITS_PER_DEG
+    print(f"servo {args.id} present position {pos} = {deg:+.2f} deg from centre; with the joint held "
+          f"at its zero pose, put `offset_deg = {deg:.2f}` for this servo in the robot TOML")
+    return 0
+
+
+def cmd_torque(link: BridgeClient, args: argparse.Namespace) -> int:
+    _need(link, args.id, args.baud)
+    on = args.state == "on"
+    write(link, args.id, args.baud, ADDR_TORQUE, bytes([int(on)]))
+    if read(link, args.id, args.baud, ADDR_TORQUE, 1)[0] != int(on):
+        raise SetupError(f"servo {args.id}: torque enable did not read back as {int(on)}")
+    print(f"servo {args.id} torque {args.state}")
+    if not on:
+        print("warning: a servo without torque holds nothing; never do this to a robot on a pole",
+              file=sys.stderr)
+    return 0
