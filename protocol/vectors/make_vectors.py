@@ -6,7 +6,7 @@ derived here, independently, from the rules in dynamixel-facts.md and SPEC.md
 "Bus effects". Every stream case states its expected outcome by construction
 and is checked against the Python decoder before anything is written.
 
-    .venv/bin/python protocol/vectors/make_vectors.py
+    .venv/bin/python protocol/vectors/make_vectors.py [OUT_DIR]
 """
 from __future__ import annotations
 
@@ -274,16 +274,17 @@ def stream_vectors() -> list[dict]:
     return out
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
+    out_dir = Path(argv[0]) if argv else HERE
     common = {"schema": 1, "spec_hash": f"0x{s.SPEC_HASH:08X}",
               "config": {"joint_ids": JOINT_IDS, "wheel_ids": WHEEL_IDS, "joint_speed": JOINT_SPEED}}
     for fname, key, data in (("messages.json", "vectors", message_vectors()),
                              ("invalid.json", "vectors", invalid_vectors()),
                              ("streams.json", "vectors", stream_vectors())):
         text = json.dumps({**common, key: data}, indent=1) + "\n"
-        (HERE / fname).write_text(text)
+        (out_dir / fname).write_text(text)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))
