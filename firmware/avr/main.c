@@ -21,8 +21,8 @@ static hs_bridge_t bridge;
 static bus_state_t bus_state;
 
 /* Feeds host bytes up to the end of a frame, so a complete frame reaches the
- * bus before more input is read. */
-static void pump_host_rx(void)
+ * bus before more input is read. True when bytes were left for the next pass. */
+static bool pump_host_rx(void)
 {
     for (uint8_t n = uart_host_take_overruns(); n; n--)
         hs_bridge_note_overrun(&bridge);
@@ -30,8 +30,9 @@ static void pump_host_rx(void)
     while (uart_host_getc(&c)) {
         hs_bridge_host_rx(&bridge, c);
         if (c == HS_FRAME_DELIMITER)
-            break;
+            return true;
     }
+    return false;
 }
 
 static void pump_bus(void)
@@ -106,13 +107,14 @@ int main(void)
     for (;;) {
         idle_begin_pass();
         wdt_reset();
-        pump_host_rx();
+        bool more = pump_host_rx();
         pump_bus();
         uint8_t ms = tick_take_ms();
         if (ms)
             hs_bridge_tick_ms(&bridge, ms);
         pump_host_tx();
         pump_config();
-        idle_sleep();
+        if (!more)
+            idle_sleep();
     }
 }
