@@ -22,8 +22,10 @@ void hs_config_defaults(hs_config_t *cfg)
     cfg->joint_speed = HS_JOINT_SPEED_DEFAULT;
     cfg->n_joints = HS_MAX_JOINTS;
     cfg->n_wheels = HS_MAX_WHEELS;
-    for (uint8_t i = 0; i < HS_MAX_SERVOS; i++)
-        cfg->ids[i] = (uint8_t)(i + 1u); /* joints 1..18, wheels 19..25 */
+    for (uint8_t i = 0; i < HS_MAX_JOINTS; i++)
+        cfg->ids[i] = (uint8_t)(i + 1u);                  /* joints 1..18 */
+    for (uint8_t i = 0; i < HS_MAX_WHEELS; i++)
+        cfg->ids[HS_MAX_JOINTS + i] = (uint8_t)(21u + i); /* wheels 21..27 */
     cfg->return_delay_us = 500;
 }
 

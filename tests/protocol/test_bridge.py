@@ -13,7 +13,7 @@ from helisnake.protocol_spec import SPEC_HASH
 from test_dxl_sdk import PH, CapturePort, status_packet
 
 JOINTS = list(range(1, 19))
-WHEELS = list(range(19, 26))
+WHEELS = list(range(21, 28))
 
 
 class Host:
@@ -165,7 +165,7 @@ def test_set_joints_with_speeds(b, host):
 def test_set_wheels_and_drive(b, host):
     host.send("SET_WHEELS", mask=0b1000001, speed=[1500, 200])
     [x] = bus(b)
-    assert x.packet == sync(32, 2, [(19, [1500]), (25, [200])])
+    assert x.packet == sync(32, 2, [(21, [1500]), (27, [200])])
     host.send("DRIVE", speed=1100)
     [x] = bus(b)
     assert x.packet == sync(32, 2, [(i, [1100]) for i in WHEELS])
