@@ -17,11 +17,21 @@ import gen  # noqa: E402
 from helisnake import protocol_spec as ps  # noqa: E402
 
 
-def test_committed_files_are_fresh(tmp_path):
+def _git_head(rel: Path) -> str | None:
+    r = subprocess.run(["git", "-C", str(ROOT), "show", f"HEAD:{rel.as_posix()}"], capture_output=True, text=True)
+    return r.stdout if r.returncode == 0 else None
+
+
+def test_generated_files_are_fresh(tmp_path):
+    """In the tree, and in git once spec.toml and gen.py are committed (`make generate` refreshes only the tree)."""
     subprocess.run([sys.executable, str(ROOT / "protocol" / "gen.py"), "--root", str(tmp_path)], check=True)
+    inputs_committed = all(_git_head(Path("protocol") / n) == (ROOT / "protocol" / n).read_text()
+                           for n in ("spec.toml", "gen.py"))
     for rel in (gen.OUT_H, gen.OUT_C, gen.OUT_PY):
         fresh = (tmp_path / rel).read_text()
         assert (ROOT / rel).read_text() == fresh, f"{rel} is stale: run `make generate` and commit it"
+        if inputs_committed:
+            assert _git_head(rel) == fresh, f"{rel} in git is stale: commit the regenerated file"
 
 
 def test_spec_hash_is_crc32_of_the_documented_canonical_form():
