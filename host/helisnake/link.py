@@ -57,6 +57,7 @@ BITS_PER_BYTE = 10         # 8N1 on the host link
 BUS_BITS_PER_BYTE = 11     # the bridge's own allowance per bus byte
 SERVO_READ_BYTES = 8 + 14  # READ instruction + 8-byte status reply
 RETURN_DELAY_MAX_S = 254 * 2e-6
+BRIDGE_TX_BACKLOG = 160 + 64  # bytes a reply may queue behind: the core's TX buffer + the HAL's ring
 FRAME_OVERHEAD = len(protocol.frame_from_payload(0, Msg.HEARTBEAT, b""))  # wire bytes around a payload
 ALL = None
 
@@ -528,9 +529,10 @@ class BridgeClient:
                 f"{list(self._robot_ids())} ({self.robot.source}); call configure() first")
 
     def _reply_time(self, reply: str) -> float:
-        """Wire time of the longest request and of the reply frame, plus the margin."""
-        wire = 2 * spec.MAX_WIRE if reply == "ACK" else spec.MAX_WIRE + protocol.message_spec(reply).max_len + 8
-        return wire * self._byte_s + self.reply_margin
+        """Wire time of the longest request, of what the bridge may still have to send
+        first, and of the reply frame, plus the margin."""
+        reply_wire = protocol.message_spec(reply).max_len + FRAME_OVERHEAD
+        return (spec.MAX_WIRE + BRIDGE_TX_BACKLOG + reply_wire) * self._byte_s + self.reply_margin
 
     def _read_time(self, n: int) -> float:
         ident = self._need_session()

@@ -1,0 +1,74 @@
+"""HELLO / IDENTIFY against the real core in sim://, and the refusals."""
+
+import pytest
+import serial
+
+from helisnake import protocol_spec as spec
+from dataclasses import replace
+
+from helisnake.errors import ConfigError
+from helisnake.link import BridgeClient, HandshakeRefused, LinkError
+from helisnake.robot import WheelServo, default_robot
+from helisnake.sim.bus import JOINT_IDS, WHEEL_IDS
+
+
+def test_handshake_reports_the_bridge(open_sim) -> None:
+    link = open_sim("configured=1")
+    ident = link.identity
+    assert ident.spec_hash == spec.SPEC_HASH
+    assert ident.fw_version == (spec.FW_VERSION_MAJOR, spec.FW_VERSION_MINOR, spec.FW_VERSION_PATCH)
+    assert ident.watchdog == pytest.approx(spec.WATCHDOG_MS_DEFAULT / 1000)
+    assert ident.ids == JOINT_IDS + WHEEL_IDS
+    assert ident.bus_bps == 1_000_000
+    status = link.get_status()
+    assert status.session and not status.failsafe and not status.config_defaulted
+
+
+def test_bridge_table_comes_from_the_robot(open_sim) -> None:
+    robot = replace(default_robot(), wheel_servos=tuple(WheelServo(31 + i) for i in range(7)))
+    link = open_sim("", robot=robot)
+    assert link.get_status().config_defaulted              # blank EEPROM: firmware defaults
+    with pytest.raises(ConfigError, match="configure"):
+        link.drive(0.5)
+    assert link.configure() is True
+    assert link.get_config().ids == JOINT_IDS + tuple(range(31, 38))
+    assert link.configure() is False                        # already stored: nothing sent
+    eeprom = link.port.board.eeprom
+    assert eeprom                                           # the HAL stored it
+    link.port.board.reset()                                 # power cycle: config from EEPROM
+    link.connect()
+    assert link.identity.ids == JOINT_IDS + tuple(range(31, 38))
+    assert not link.get_status().config_defaulted
+    link.drive(0.5)
+
+
+def test_spec_hash_mismatch_is_refused_naming_both_hashes(open_sim) -> None:
+    wrong = spec.SPEC_HASH ^ 0x5A5A0001
+    with pytest.raises(HandshakeRefused) as e:
+        open_sim("configured=1", spec_hash=wrong)
+    text = str(e.value)
+    assert f"0x{spec.SPEC_HASH:08X}" in text and f"0x{wrong:08X}" in text
+    assert "spec" in text and "reflash" in text
+
+
+def test_refused_hello_opens_no_session() -> None:
+    port = serial.serial_for_url("sim://?configured=1", baudrate=115200, timeout=0)
+    client = BridgeClient(port, spec_hash=spec.SPEC_HASH ^ 1)
+    with pytest.raises(HandshakeRefused):
+        client.connect()
+    assert not port.board.core.flags & spec.StatusFlags.SESSION
+    port.close()
+
+
+def test_firmware_version_mismatch_is_refused(open_sim) -> None:
+    with pytest.raises(HandshakeRefused, match=r"firmware 0\.1\.0.*needs 1\.0"):
+        open_sim("configured=1", fw_version=(1, 0))
+
+
+def test_bad_urls_get_clear_errors() -> None:
+    with pytest.raises(LinkError, match="unknown option.*'colour'"):
+        BridgeClient.open("sim://?colour=red")
+    with pytest.raises(LinkError, match="silent=99: no virtual servo"):
+        BridgeClient.open("sim://?silent=99")
+    with pytest.raises(LinkError, match="loss=2 must be a probability"):
+        BridgeClient.open("sim://?loss=2")
