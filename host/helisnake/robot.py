@@ -75,6 +75,8 @@ class Robot:
     def __post_init__(self) -> None:
         for attr, (lo, hi, lo_open) in _RANGES.items():
             _check_range(attr, getattr(self, attr), lo, hi, lo_open)
+        if not isinstance(self.wheels_per_link, int):
+            raise ConfigError(f"wheels_per_link = {self.wheels_per_link!r}: must be an integer")
         if self.links < 2:
             raise ConfigError(f"links = {self.links}: a robot needs at least 2 links")
         if len(self.joint_servos) != self.links - 1:
@@ -144,7 +146,10 @@ class Robot:
 def default_robot(links: int = 7, **scalars: Any) -> Robot:
     """The paper's robot with `links` links and the default wiring: joint j
     (1-based) uses ids 3j-2, 3j-1, 3j for roll, pitch, yaw; wheels use 21, 22, ...
-    unless the joints already reach 21, in which case they follow the last joint id."""
+    unless the joints already reach 21, in which case they follow the last joint id.
+    Past 64 links the ids run beyond one Dynamixel bus (0-253): such robots are
+    for simulation and benchmarks; a robot file, which describes a real bus, is
+    held to 0-253."""
     if not isinstance(links, int) or links < 2:
         raise ConfigError(f"links = {links}: a robot needs at least 2 links")
     joints = tuple(
