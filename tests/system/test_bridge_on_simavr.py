@@ -35,7 +35,8 @@ def test_de_covers_the_transmission_and_drops_before_the_return_delay(host, boar
     edges = [(c, lvl) for c, lvl in board.de_edges if c >= t0]
     assert [lvl for _, lvl in edges] == [1, 0]
     (rise, _), (fall, _) = edges
-    assert rise <= sent[0].start and sent[-1].end <= fall
+    assert rise <= sent[0].start
+    assert all(b.heard for b in sent)            # nothing cut short: released after TXC
     first_reply = min(c for c, _ in board.bus_rx if c >= t0)
     assert fall < first_reply                    # released before the servo answers
     assert board.seconds(fall - sent[-1].end) < 20e-6

@@ -122,25 +122,37 @@ class VirtualBus:
     def receive(self, byte: int, start: float, bps: float, corrupt: bool = False) -> list[Reply]:
         """One byte from the master starting at `start` at `bps`. corrupt: the byte was
         cut short (driver released early) and reaches nobody intact."""
-        end = start + self.byte_time(bps)
+        return self.receive_timed([(byte, start)], bps, corrupt)
+
+    def receive_bytes(self, data: bytes, start: float, bps: float) -> list[Reply]:
+        """Back-to-back bytes from the master, the first starting at `start`."""
+        t = self.byte_time(bps)
+        return self.receive_timed([(b, start + i * t) for i, b in enumerate(data)], bps)
+
+    def receive_timed(self, items: list[tuple[int, float]], bps: float, corrupt: bool = False) -> list[Reply]:
+        """(byte, start time) pairs from the master at `bps`, in order."""
+        width = self.byte_time(bps)
         replies: list[Reply] = []
+        listening = self._listening(bps, corrupt)
+        for byte, start in items:
+            for rx, value in listening:
+                pkt = rx.feed(byte, start, start + width)
+                if pkt is not None:
+                    replies += self._dispatch(pkt, value)
+                    listening = self._listening(bps, corrupt)   # a write may change a baud
+        return replies
+
+    def _listening(self, bps: float, corrupt: bool) -> list[tuple[_Receiver, int]]:
+        """Receivers that hear `bps`; the others are reset, as framing errors would."""
+        out = []
         for value in {s.table[4] for s in self.servos}:
             rx = self._receivers.setdefault(value, _Receiver())
             rate = baud_bps(value)
             if corrupt or abs(bps - rate) > BAUD_TOLERANCE * rate:
                 rx.reset()
-                continue
-            pkt = rx.feed(byte, start, end)
-            if pkt is not None:
-                replies += self._dispatch(pkt, value)
-        return replies
-
-    def receive_bytes(self, data: bytes, start: float, bps: float) -> list[Reply]:
-        """Back-to-back bytes from the master, the first starting at `start`."""
-        replies: list[Reply] = []
-        for i, byte in enumerate(data):
-            replies += self.receive(byte, start + i * self.byte_time(bps), bps)
-        return replies
+            else:
+                out.append((rx, value))
+        return out
 
     def _dispatch(self, pkt: Packet, baud_value: int) -> list[Reply]:
         self.packets.append(pkt)

@@ -22,6 +22,11 @@ DEFAULT_ELF = ROOT / "firmware" / "build" / "helisnake.elf"
 PINS_H = ROOT / "firmware" / "avr" / "pins.h"
 F_CPU = 16_000_000
 BITS_PER_BYTE = 11          # simavr frames 8N1 as 11 bits (it counts a parity bit)
+# simavr's TX timer is not tied to each UDR write: its TXC comes up to ~2 bit-times
+# before write + byte-time. A byte counts as cut short only when the driver drops
+# more than this many bit-times before its end; releasing on UDRE instead of TXC
+# drops it about a whole byte early and is still caught.
+DE_SLACK_BITS = 4
 BAUD_TOLERANCE = 0.03
 FRAMING_ERROR = 0x8000
 
@@ -253,22 +258,37 @@ class SimavrBoard:
     def _release(self, cycle: int, driver_still_on: bool = False) -> None:
         """Hand the bus the bytes finished by `cycle`; the driver is dropping there
         unless driver_still_on, so an unfinished byte is cut short."""
-        keep = []
+        keep, batch = [], []
         for b in self._pending:
             if driver_still_on and b.end > cycle:
                 keep.append(b)
                 continue
-            driven, cut = b.heard, b.end > cycle
+            slack = int(self.frequency * DE_SLACK_BITS / b.bps)
+            driven, cut = b.heard, b.end - slack > cycle
             b = BusByte(b.cycle, b.start, b.end, b.byte, b.bps, driven and not cut)
             self.bus_tx.append(b)
             if self.capture:
                 self.capture.bus_out(b)
-            if driven:                      # a byte cut short garbles the receivers
-                self._to_servos(b)
+            if not driven:
+                continue
+            if batch and (batch[-1].bps != b.bps or not b.heard):
+                self._to_servos(batch)
+                batch = []
+            batch.append(b)
+            if not b.heard:                 # a byte cut short garbles the receivers
+                self._to_servos(batch)
+                batch = []
+        if batch:
+            self._to_servos(batch)
         self._pending = keep
 
-    def _to_servos(self, b: BusByte) -> None:
-        replies = self.bus.receive(b.byte, self.seconds(b.start), b.bps, corrupt=not b.heard)
+    def _to_servos(self, run: list[BusByte]) -> None:
+        """Hand a run of bytes at one rate (a cut-short byte only ever comes alone) to the bus."""
+        if not run[-1].heard:
+            replies = self.bus.receive(run[-1].byte, self.seconds(run[-1].start), run[-1].bps, corrupt=True)
+        else:
+            f = self.frequency
+            replies = self.bus.receive_timed([(b.byte, b.start / f) for b in run], run[0].bps)
         for r in replies:
             at = max(self.cycles(r.start), self.cycle + 1)
             if self._baud_ok(self.uart_bps(1), r.bps):
