@@ -122,7 +122,8 @@ def test_streaming_full_updates(host_baud):
         "bus_max_updates_per_s_11bit": round(max11, 1), "bus_max_updates_per_s_10bit_wire": round(max10, 1),
         "fraction_of_bus_max_11bit": round(rate / max11, 3),
         "host_frame_bytes": frame_len, "host_link_max_updates_per_s": round(host_limit, 1),
-        "limited_by": "host link" if host_limit < max11 else "bus",
+        "limited_by": ("host link" if rate >= 0.9 * host_limit else
+                       "bus" if rate >= 0.9 * max11 else "firmware (neither line saturated)"),
         "mcu_busy_fraction": round(busy, 3), "nacks": len(nacks),
         "sim_seconds_per_wall_second": round(window / wall, 2),
         # the >= 90 % target applies where the bus, not the host link, is the bottleneck
