@@ -1,7 +1,7 @@
 # Portable firmware core (issue 3): native cffi module, strict builds for gcc
 # and avr-gcc, libFuzzer harnesses, callgrind benchmark.
 APT_PACKAGES += gcc gcc-avr avr-libc clang libclang-rt-14-dev valgrind
-TEST_DEPS += native core-check
+TEST_DEPS += native core-check fuzz-smoke
 BENCH_TARGETS += bench-core
 
 CORE_SRCS := $(sort $(wildcard firmware/core/*.c))
@@ -41,10 +41,10 @@ $(FUZZ_BIN)/fuzz_%: fuzz/fuzz_%.c $(CORE_SRCS) $(CORE_HDRS) | generate
 fuzz: $(FUZZ_TARGETS:%=$(FUZZ_BIN)/fuzz_%)
 	@for t in $(FUZZ_TARGETS); do \
 	  mkdir -p $(FUZZ_BIN)/corpus-$$t; \
-	  echo "fuzz $$t: $(FUZZ_SECONDS) s"; \
 	  $(FUZZ_BIN)/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 \
-	    $(FUZZ_BIN)/corpus-$$t fuzz/seeds/$$t 2>&1 | grep -E "^(stat::number_of_executed_units|#[0-9]+ +DONE|==[0-9]+==ERROR|SUMMARY)" ; \
-	  test $${PIPESTATUS[0]} -eq 0 || exit 1; \
+	    -artifact_prefix=$(FUZZ_BIN)/$$t- $(FUZZ_BIN)/corpus-$$t fuzz/seeds/$$t \
+	    > $(FUZZ_BIN)/$$t.log 2>&1 || { tail -40 $(FUZZ_BIN)/$$t.log; echo "fuzz $$t: FINDING, see $(FUZZ_BIN)"; exit 1; }; \
+	  echo "fuzz $$t: $(FUZZ_SECONDS) s, $$(sed -n 's/^stat::number_of_executed_units: *//p' $(FUZZ_BIN)/$$t.log) executions, no finding"; \
 	done
 
 fuzz-smoke:
