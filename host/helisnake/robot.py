@@ -266,7 +266,8 @@ def robot_from_dict(doc: dict[str, Any], source: str = "robot description") -> R
         _no_unknown(sub, set(keys) | ({"limit_deg"} if table == "joint" else set()), table + ".")
         for key, (attr, factor, integer, lo, hi, lo_open) in keys.items():
             if key in sub:
-                scalars[attr] = _number(sub, key, f"{table}.{key}", integer, lo, hi, lo_open) * factor
+                value = _number(sub, key, f"{table}.{key}", integer, lo, hi, lo_open)
+                scalars[attr] = value if integer else value * factor
     limit_deg = _number(_table(doc, "joint", "joint"), "limit_deg", "joint.limit_deg",
                         False, 0.0, 150.0, True, default=100.0)
     base = default_robot(links)
