@@ -85,10 +85,11 @@ class CaptureWriter:
         self._bus = _Receiver()
         self._status = _Receiver()
         self._last_bus_end = 0
+        self._lines: list[tuple[int, int, str]] = []   # replies are known before they start
         self._f.write("# helisnake simavr capture: time ms, direction, decoded content\n")
 
     def _line(self, cycle: int, tag: str, text: str) -> None:
-        self._f.write(f"{cycle * 1e3 / self.freq:14.6f}  {tag:<6} {text}\n")
+        self._lines.append((cycle, len(self._lines), f"{cycle * 1e3 / self.freq:14.6f}  {tag:<6} {text}\n"))
 
     def host_in(self, cycle: int, data: bytes) -> None:
         for text in self._to_board.feed(data):
@@ -122,6 +123,8 @@ class CaptureWriter:
         self._line(cycle, "NOTE", text)
 
     def close(self) -> None:
+        self._f.writelines(line for _, _, line in sorted(self._lines))
+        self._lines.clear()
         self._f.close()
 
 
