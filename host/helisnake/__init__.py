@@ -4,6 +4,7 @@ SI units (metres, radians, seconds) at every public interface; the CLI converts
 degrees and m/min at its edge.
 """
 
+import helisnake.urlhandler.register  # noqa: F401  (sim:// and simavr:// for serial_for_url)
 from helisnake.errors import (
     ConfigError,
     GeometryError,
