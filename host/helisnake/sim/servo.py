@@ -22,6 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from helisnake.servo_map import UNITS_PER_RAD
+
 # Instructions
 PING, READ, WRITE, REG_WRITE, ACTION, RESET, SYNC_WRITE = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x83
 BROADCAST_ID = 0xFE
@@ -66,8 +68,8 @@ _REGISTERS: dict[int, tuple[int, bool, int | None]] = {
 # byte address -> (register start, byte offset)
 _BYTE_OWNER = {a + i: (a, i) for a, (w, _, _) in _REGISTERS.items() for i in range(w)}
 
-POSITION_UNITS = 1024           # 0..1023 over 300 degrees
-RAD_PER_POSITION = math.radians(300.0) / 1023.0
+POSITION_UNITS = 1024           # 1024 units span 300 degrees, so 512 is the exact centre (as servo_map)
+RAD_PER_POSITION = 1.0 / UNITS_PER_RAD
 RPM_PER_SPEED_UNIT = 0.111
 NO_LOAD_RPM = 85.0              # at 18.5 V
 STALL_TORQUE_NM = 3.7
@@ -332,7 +334,7 @@ class VirtualServo:
     @staticmethod
     def _units_per_s(speed_units: float) -> float:
         """Position units per second at a speed in 0.111 rpm units."""
-        return speed_units * RPM_PER_SPEED_UNIT / 60.0 * 360.0 / 300.0 * 1023.0
+        return speed_units * RPM_PER_SPEED_UNIT / 60.0 * 2.0 * math.pi * UNITS_PER_RAD
 
     def _sync(self) -> None:
         """Present-value registers from the model state."""
