@@ -1,6 +1,6 @@
 # Climb control (issue 5, host side): the paper's experiment on the simulated
 # robot, on sim:// (in-process core) and simavr:// (the real ELF), and the
-# host control-loop bench. `demo` itself is pointed at demo-climb by the top level.
+# host control-loop bench. `make demo` is the climb on sim://.
 BENCH_TARGETS += bench-climb
 
 CLIMB_OUT ?= out
@@ -8,6 +8,7 @@ CLIMB_HEIGHT ?= 0.3
 CLIMB_AVR_HEIGHT ?= 0.05
 CLIMB_ARGS = --pole-diameter 0.145 --pitch 15 --speed 1
 .PHONY: demo-climb demo-avr bench-climb
+demo: demo-climb
 
 # Pole 0.145 m, pitch 15°, 1 m/min; ends in hold, prints the plant's climb speed, writes a report PNG.
 demo-climb: setup native

@@ -15,5 +15,3 @@ demo-plan: setup
 	@mkdir -p out
 	$(VENV)/bin/helisnake plot --pole-diameter 0.145 --pitch 15 --climb-speed 1 -o out/paper-experiment.png
 
-# Until the simulated climb exists, the demo is the paper's plan.
-demo: demo-plan
