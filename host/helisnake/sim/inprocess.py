@@ -26,10 +26,21 @@ import math
 import random
 from collections import deque
 from collections.abc import Callable, Iterable
+from typing import NamedTuple
 
 from helisnake.native import ffi, lib
 from helisnake.sim.bus import VirtualBus, default_servos
 from helisnake.sim.servo import ERR_OVERLOAD, VirtualServo, baud_bps
+
+class BusXfer(NamedTuple):
+    """One bus transaction as the core handed it to the HAL."""
+
+    start: float             # s
+    packet: bytes
+    bps: float
+    expect_reply: bool
+    reply_timeout: float     # s, from the end of transmission
+
 
 RESET_POWER_ON = 0x01      # MCUCSR PORF, as the AVR reports it
 TICK_S = 0.001
@@ -46,7 +57,7 @@ class InProcessBoard:
     """
 
     def __init__(self, servos: Iterable[VirtualServo] | None = None, *, host_bps: float = 115200,
-                 bits_per_byte: int = 10, physics_dt: float = 0.002, tx_ring: int = 64,
+                 bits_per_byte: int = 10, physics_dt: float = 0.005, tx_ring: int = 64,
                  seed: int = 0, loss: float = 0.0, tx_loss: float = 0.0,
                  bridge_silent_at: float | None = None, eeprom: bytes | None = None) -> None:
         self.bus = VirtualBus(default_servos() if servos is None else servos, bits_per_byte)
@@ -56,7 +67,8 @@ class InProcessBoard:
         self.tx_ring = tx_ring
         self.loss, self.tx_loss = loss, tx_loss
         self.bridge_silent_at = bridge_silent_at
-        self.capture: Capture | None = None
+        self.capture: Capture | None = None   # (t, "bus_tx" | "bus_rx", packet) for every bus packet
+        self.last_xfer: BusXfer | None = None
         self.frames_corrupted = 0       # bridge->host frames damaged by `loss`
         self.tx_frames_corrupted = 0    # host->bridge frames damaged by `tx_loss`
         self.eeprom = eeprom            # the stored config image, as the AVR keeps it
@@ -191,10 +203,15 @@ class InProcessBoard:
         t = (self._ticks + 1) * TICK_S
         if self._next_phys < t:
             t = self._next_phys
-        if self._up and self._up_t < t:
-            t = self._up_t
-        if self._down and self._down_t < t:
-            t = self._down_t
+        # Host-link bytes matter one frame at a time: the core acts on a frame's
+        # closing 0x00 and the host reads whole frames, so only delimiters wake
+        # the loop; the bytes before them are handed over by then.
+        k = self._up.find(0)
+        if k >= 0 and self._up_t + k * self.host_byte_s < t:
+            t = self._up_t + k * self.host_byte_s
+        k = self._down.find(0)
+        if k >= 0 and self._down_t + k * self.host_byte_s < t:
+            t = self._down_t + k * self.host_byte_s
         if self._refill_t < t:
             t = self._refill_t
         if self._phase == "tx" and self._tx_end < t:
@@ -248,6 +265,7 @@ class InProcessBoard:
                 self._expect = bool(x.expect_reply)
                 self._timeout = x.reply_timeout_us * 1e-6
                 self._phase = "tx"
+                self.last_xfer = BusXfer(now, self._tx_bytes, self._tx_bps, self._expect, self._timeout)
                 if self.capture:
                     self.capture(now, "bus_tx", self._tx_bytes)
         if lib.hs_bridge_take_config_write(b, self._cfg):

@@ -31,7 +31,7 @@ Options (all optional):
   tx_loss=P             each host->bridge frame is corrupted with probability P
   bridge_silent=S       the bridge's transmit line goes dead at S seconds
   bits=10|11            bits per byte on both lines (default 10, 8N1)
-  dt=S                  servo/plant step (default 0.002 s)
+  dt=S                  servo/plant step (default 0.005 s; servos also move at every packet)
 """
 
 from __future__ import annotations
@@ -121,11 +121,11 @@ class Serial(SerialBase):
         for key in ("loss", "tx_loss"):
             if not 0.0 <= num(key, 0.0) <= 1.0:
                 raise SerialException(f"sim://: {key}={opts[key]} must be a probability in 0..1")
-        if num("dt", 0.002) <= 0:
+        if num("dt", 0.005) <= 0:
             raise SerialException(f"sim://: dt={opts['dt']} must be > 0")
         try:
             board = InProcessBoard(
-                servos, host_bps=self._baudrate, bits_per_byte=bits, physics_dt=num("dt", 0.002),
+                servos, host_bps=self._baudrate, bits_per_byte=bits, physics_dt=num("dt", 0.005),
                 seed=num("seed", 0, int), loss=num("loss", 0.0), tx_loss=num("tx_loss", 0.0),
                 bridge_silent_at=num("bridge_silent", None) if "bridge_silent" in opts else None)
         except ImportError as e:
