@@ -750,7 +750,8 @@ static void send_pt_reply(hs_bridge_t *b, uint8_t result, const hs_dxl_parser_t 
 
 bool hs_bridge_bus_rx(hs_bridge_t *b, uint8_t byte)
 {
-    bool waiting = b->xfer_kind == HS_XFER_READ || b->xfer_kind == HS_XFER_PT;
+    /* A broadcast PASSTHROUGH is in flight without awaiting anything. */
+    bool waiting = b->xfer.expect_reply && (b->xfer_kind == HS_XFER_READ || b->xfer_kind == HS_XFER_PT);
     if (!waiting) {
         b->bus_stray++;
         return false;

@@ -333,12 +333,15 @@ def test_passthrough_broadcast_expects_no_reply_and_busy(b, host):
     seq = host.send("PASSTHROUGH", baud=0xFF, id=1, instruction=1, params=[])
     [busy] = host.recv()
     assert (busy.seq, busy.reason) == (seq, P.NackReason.BUSY)
-    [x] = bus(b)
+    x = b.bus_next()
+    assert not b.bus_reply(status_packet(3, 0, b""))   # found by fuzz_bridge: not awaited, so stray
+    lib.hs_bridge_bus_sent(b.b)
     port = CapturePort()
     PH.writeTxOnly(port, 254, 3, 1, [9])
     assert x.packet == port.written[0] and not x.expect_reply
     [r] = host.recv()
     assert r.result == lib.HS_PT_NO_REPLY_EXPECTED
+    assert b.b.bus_stray == 6
 
 
 # ------------------------------------------------------------------ watchdog
