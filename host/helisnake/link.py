@@ -85,6 +85,11 @@ class BridgeNack(LinkError):
         self.detail = detail
 
 
+class BridgeReset(LinkError):
+    """The bridge restarted and lost the session; the client opened a new one, but
+    streamed commands sent in between were dropped."""
+
+
 class ServoNoReply(LinkError):
     """A PASSTHROUGH instruction got no (valid) status packet from the servo."""
 
@@ -247,6 +252,7 @@ class BridgeClient:
         self._nacks: list[BridgeNack] = []
         self._inbox: list[tuple[protocol.Frame, protocol.Message]] = []
         self._table_ok = False
+        self._lost_before_reset = 0
         self.warning = check_latency_timer(str(port.port or ""))
 
     @classmethod
@@ -278,8 +284,18 @@ class BridgeClient:
     # ------------------------------------------------------------ counters
     @property
     def frames_lost(self) -> int:
-        """Bridge frames missing from the sequence numbers since connect()."""
-        return self._dec.frames_lost
+        """Bridge frames missing from the sequence numbers (a bridge restart renumbers
+        its frames; the count carries over)."""
+        return self._lost_before_reset + self._dec.frames_lost
+
+    @property
+    def tx_backlog(self) -> float:
+        """Seconds of written bytes still waiting for the line (0 when the port cannot tell).
+        A control loop that keeps this growing sends more than the host baud carries."""
+        try:
+            return self.port.out_waiting * self._byte_s
+        except (AttributeError, NotImplementedError, serial.SerialException):
+            return 0.0
 
     @property
     def counters(self) -> dict[str, int]:
@@ -562,10 +578,14 @@ class BridgeClient:
         reply = "ACK" if m.reply == "ack" else m.reply
         for _ in range(self.retries + 1):
             seq = self.send(name, **fields)
+            reset = []
 
             def match(frame: protocol.Frame, msg: protocol.Message) -> bool:
                 if msg.name in ("ACK", "NACK") and msg.seq == seq and msg.msg_id == m.id:
                     if msg.name == "ACK":
+                        return True
+                    if msg.reason == NackReason.NO_SESSION and self.identity is not None:
+                        reset.append(msg)
                         return True
                     if done is None:
                         raise BridgeNack(_nack_text(m.id, msg.reason, msg.detail),
@@ -573,6 +593,9 @@ class BridgeClient:
                 return done(frame, msg) if done else msg.name == reply
 
             got = self._wait(match, self.clock.now() + timeout)
+            if reset:
+                self._reopen()  # the bridge restarted: new session, then this request again
+                continue
             if got is not None:
                 return got
         raise LinkLost(f"bridge on {self.port.port} is silent: no {reply} to {m.name} after "
@@ -649,9 +672,21 @@ class BridgeClient:
         del self._inbox[:-64]  # bounded: unclaimed replies of long-finished requests
 
     def _raise_nacks(self) -> None:
-        if self._nacks:
-            first, self._nacks = self._nacks[0], []
-            raise first
+        if not self._nacks:
+            return
+        first, self._nacks = self._nacks[0], []
+        if first.reason == NackReason.NO_SESSION and self.identity is not None:
+            ident = self._reopen()
+            raise BridgeReset(f"bridge on {self.port.port} restarted (reset cause 0x{ident.reset_cause:02X}) "
+                              f"and dropped the commands sent since; a new session is open")
+        raise first
+
+    def _reopen(self) -> Identity:
+        """A new session after a bridge restart, keeping the host-side counters."""
+        lost = self._dec.frames_lost
+        ident = self.connect()
+        self._lost_before_reset += lost
+        return ident
 
     def _servo_state(self, m: protocol.Message, now: float) -> ServoState:
         ident = self.identity

@@ -3,7 +3,7 @@
 import pytest
 
 from helisnake import protocol_spec as spec
-from helisnake.link import LinkLost
+from helisnake.link import BridgeReset, LinkLost
 from helisnake.sim.bus import WHEEL_IDS
 from helisnake.sim.servo import MOVING_SPEED
 
@@ -59,3 +59,26 @@ def test_request_to_silent_bridge_raises_link_lost(open_sim) -> None:
     link.clock.sleep(0.6)                 # time passes; the client does not look
     with pytest.raises(LinkLost, match="no ACK to HOLD"):
         link.hold()
+
+
+def test_bridge_restart_is_recovered_for_requests(open_sim) -> None:
+    link = open_sim()
+    link.drive(DRIVE)
+    link.sleep(0.1)
+    link.port.board.reset(0x08)           # the AVR watchdog reset the bridge (MCUCSR WDRF)
+    link.hold()                           # NACK NO_SESSION -> new session -> HOLD again
+    assert link.identity.reset_cause == 0x08
+    link.sleep(0.05)
+    assert not any(wheel_commands(link))
+
+
+def test_bridge_restart_is_reported_for_streamed_commands(open_sim) -> None:
+    link = open_sim()
+    link.sleep(0.1)
+    link.port.board.reset(0x08)
+    link.drive(DRIVE)                     # refused: the bridge has no session any more
+    with pytest.raises(BridgeReset, match=r"restarted \(reset cause 0x08\).*new session is open"):
+        link.sleep(0.05)
+    link.drive(DRIVE)
+    link.sleep(0.1)
+    assert all(wheel_commands(link))
