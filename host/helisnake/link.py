@@ -246,7 +246,6 @@ class BridgeClient:
         self.failsafe_events = 0                    # unsolicited failsafe STATUS frames seen
         self._enc = protocol.FrameEncoder()
         self._dec = protocol.FrameDecoder()
-        self._byte_s = BITS_PER_BYTE / float(port.baudrate)
         self._heartbeat = 0.05
         self._last_tx = self._last_rx = self.clock.now()
         self._nacks: list[BridgeNack] = []
@@ -287,6 +286,10 @@ class BridgeClient:
         """Bridge frames missing from the sequence numbers (a bridge restart renumbers
         its frames; the count carries over)."""
         return self._lost_before_reset + self._dec.frames_lost
+
+    @property
+    def _byte_s(self) -> float:
+        return BITS_PER_BYTE / float(self.port.baudrate)
 
     @property
     def tx_backlog(self) -> float:

@@ -12,8 +12,8 @@ as a discrete-event simulation in seconds:
   return delay at their own baud, reply bytes reach the core as they arrive,
   and the reply timer starts when the last stop bit has left;
 - a 1 ms tick drives the core's watchdog and telemetry timers;
-- the servos (and the `bus.steppers`, where a plant hooks in) move every
-  `physics_dt`, and at every packet they receive.
+- the servos (and the `bus.steppers`, where a plant hooks in) move at every
+  packet they receive, and after `physics_dt` without one.
 
 Nothing happens between calls: `advance(dt)` runs the board forward. A port
 on virtual time (sim://) calls it whenever the host sleeps or waits for bytes,
@@ -247,9 +247,12 @@ class InProcessBoard:
         while (self._ticks + 1) * TICK_S <= now:
             self._ticks += 1
             lib.hs_bridge_tick_ms(b, 1)
-        while self._next_phys <= now:
-            self.bus.advance_to(self._next_phys)
-            self._next_phys += self.physics_dt
+        if self._next_phys <= now:
+            # The bus also moves the servos at every packet; step only when that
+            # has not happened for physics_dt, so they never lag by more.
+            if now - self.bus.now >= self.physics_dt - 1e-12:
+                self.bus.advance_to(now)
+            self._next_phys = self.bus.now + self.physics_dt
         self._service(now)
         self._deliver(now)
 
