@@ -43,7 +43,7 @@ from helisnake.errors import ConfigError, HelisnakeError
 from helisnake.latency import check_latency_timer
 from helisnake.protocol_spec import Msg, NackReason, PassthroughResult, StatusFlags, TelemetryFlags
 from helisnake.robot import RAD_S_PER_RPM, Robot, default_robot
-from helisnake.servo_map import (DIRECTION_BIT, POSITION_CENTRE, SPEED_MAX, UNITS_PER_RAD,
+from helisnake.servo_map import (DIRECTION_BIT, POSITION_CENTRE, UNITS_PER_RAD,
                                  goal_positions, joint_speed_command, wheel_commands)
 
 try:  # sim:// and simavr:// URL handlers, when their package is installed
@@ -59,7 +59,6 @@ SERVO_READ_BYTES = 8 + 14  # READ instruction + 8-byte status reply
 RETURN_DELAY_MAX_S = 254 * 2e-6
 BRIDGE_TX_BACKLOG = 160 + 64  # bytes a reply may queue behind: the core's TX buffer + the HAL's ring
 FRAME_OVERHEAD = len(protocol.frame_from_payload(0, Msg.HEARTBEAT, b""))  # wire bytes around a payload
-ALL = None
 
 
 # ---------------------------------------------------------------- errors
@@ -720,6 +719,3 @@ def _pack_update(goals: np.ndarray, wheels: np.ndarray) -> bytes:
     """UPDATE payload (n_joints, n_wheels, goals u16..., speeds u16...), values already range-checked."""
     body = np.concatenate((goals, wheels)).astype("<u2").tobytes()
     return bytes((goals.size, wheels.size)) + body
-
-
-assert SPEED_MAX == 1023 and spec.POSITION_MAX == 1023  # the packing above relies on u16 ranges

@@ -1,11 +1,11 @@
 """HELLO / IDENTIFY against the real core in sim://, and the refusals."""
 
+from dataclasses import replace
+
 import pytest
 import serial
 
 from helisnake import protocol_spec as spec
-from dataclasses import replace
-
 from helisnake.errors import ConfigError
 from helisnake.link import BridgeClient, HandshakeRefused, LinkError
 from helisnake.robot import WheelServo, default_robot
