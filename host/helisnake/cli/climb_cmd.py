@@ -14,6 +14,7 @@ from contextlib import ExitStack
 from typing import IO
 
 from helisnake.cli.plan_cmd import PAPER_CLIMB_M_PER_MIN, PAPER_PITCH_DEG, PAPER_POLE_DIAMETER, finite_float
+from helisnake.sim.capture import describe_bus_packet, describe_host_frame
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -70,14 +71,19 @@ def _check_args(args: argparse.Namespace) -> None:
 
 
 class _Capture:
-    """Capture file: one line per host frame or bus packet, `time_s direction hex`."""
+    """Capture file: one line per host frame or bus packet: time, direction, decoded, bytes."""
 
     def __init__(self, f: IO[str]) -> None:
         self.f = f
-        f.write("# helisnake climb capture: time_s  tx|rx (host frame) or bus_tx|bus_rx (bus packet)  bytes\n")
+        f.write("# helisnake climb capture: time_s  tx|rx (host frame) or bus_tx|bus_rx (bus packet)"
+                "  decoded  | bytes\n")
 
     def __call__(self, t: float, kind: str, data: bytes) -> None:
-        self.f.write(f"{t:.6f} {kind:<6} {data.hex(' ')}\n")
+        if kind.startswith("bus_"):
+            text = describe_bus_packet(data, status=kind == "bus_rx")
+        else:
+            text = describe_host_frame(data)
+        self.f.write(f"{t:.6f} {kind:<6} {text}  | {data.hex(' ')}\n")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -16,6 +16,7 @@ import argparse
 from pathlib import Path
 from typing import TextIO
 
+from helisnake import protocol
 from helisnake.sim.bus import Reply, _Receiver
 from helisnake.sim.servo import (
     ACTION, PING, READ, REG_WRITE, RESET, SYNC_WRITE, WRITE,
@@ -46,26 +47,41 @@ def describe_error(err: int) -> str:
     return f"0x{err:02X}" + (f" ({', '.join(names)})" if names else "")
 
 
+def describe_host_frame(body: bytes) -> str:
+    """One host-link frame (delimiters optional) as `seq N MESSAGE(fields)`, or why it is bad."""
+    try:
+        frame = protocol.decode_frame(body)
+    except protocol.ProtocolError as e:
+        return f"bad frame ({e})"
+    try:
+        return f"seq {frame.seq} {frame.message()!r}"
+    except protocol.ProtocolError as e:   # the payload failed validation: say why
+        return f"seq {frame.seq} msg 0x{frame.msg_id:02X} undecodable ({e})"
+
+
+def describe_bus_packet(packet: bytes, *, status: bool) -> str:
+    """A whole Dynamixel packet (FF FF id len ins|err params chk) decoded."""
+    if len(packet) < 6 or packet[:2] != b"\xff\xff":
+        return f"malformed packet {packet.hex(' ')}"
+    servo_id, body = packet[2], packet[5:-1]
+    if status:
+        return f"id {servo_id} status err {describe_error(packet[4])} [{body.hex(' ')}]"
+    return describe_instruction(servo_id, packet[4], body)
+
+
 class _HostDecoder:
-    """Frames of one direction, decoded when helisnake.protocol is available."""
+    """Frames of one direction, from a byte stream."""
 
     def __init__(self) -> None:
-        try:
-            from helisnake import protocol
-            self._decoder = protocol.FrameDecoder()
-        except ImportError:
-            self._decoder = None
-        self.raw = bytearray()
+        self._decoder = protocol.FrameDecoder()
 
     def feed(self, data: bytes) -> list[str]:
         out = []
-        if self._decoder is None:
-            return [f"raw {bytes(data).hex(' ')}"]
         before = dict(self._decoder.counters())
         for frame in self._decoder.feed(data):
             try:
                 out.append(f"seq {frame.seq} {frame.message()!r}")
-            except Exception as e:   # the payload failed validation: say why
+            except protocol.ProtocolError as e:   # the payload failed validation: say why
                 out.append(f"seq {frame.seq} msg 0x{frame.msg_id:02X} undecodable ({e})")
         after = self._decoder.counters()
         for k, v in after.items():
@@ -113,8 +129,7 @@ class CaptureWriter:
         d = reply.data
         if len(d) >= 6:
             delay_us = (at - self._last_bus_end) * 1e6 / self.freq
-            self._line(at, "BUS<", f"id {d[2]} status err {describe_error(d[4])} [{d[5:-1].hex(' ')}]"
-                                   f" (+{delay_us:.1f} us)")
+            self._line(at, "BUS<", f"{describe_bus_packet(d, status=True)} (+{delay_us:.1f} us)")
 
     def de(self, cycle: int, level: int) -> None:
         self._line(cycle, "DE", str(level))
@@ -129,7 +144,7 @@ class CaptureWriter:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from helisnake import protocol, protocol_spec
+    from helisnake import protocol_spec
     from helisnake.sim.simavr_board import DEFAULT_ELF, SimavrBoard
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
