@@ -6,7 +6,7 @@ from __future__ import annotations
 import random
 
 from helisnake import protocol as P
-from helisnake.native import ffi, lib
+from test_conformance import c_frames
 
 N_FRAMES = 10_000
 
@@ -49,13 +49,7 @@ def make_stream(seed: int):
 def test_corrupted_stream():
     stream, originals, intact, kinds = make_stream(2024)
     assert min(kinds.values()) > 500
-    d = ffi.new("hs_frame_decoder_t *")
-    lib.hs_frame_decoder_init(d)
-    accepted = []
-    for x in stream:
-        if lib.hs_frame_rx(d, x):
-            accepted.append(P.Frame(lib.hs_frame_seq(d), lib.hs_frame_msg_id(d),
-                                    bytes(ffi.buffer(lib.hs_frame_payload(d), lib.hs_frame_payload_len(d)))))
+    accepted, got = c_frames(stream)
     # No corrupt frame accepted: each accepted frame is one of the originals, in order.
     index = [int.from_bytes(f.payload[:2], "little") for f in accepted]
     assert index == sorted(set(index))
@@ -65,13 +59,10 @@ def test_corrupted_stream():
     # Counters: the same as the reference decoder, and consistent with what was accepted.
     py = P.FrameDecoder()
     assert py.feed(stream) == accepted
-    c = d.count
-    got = {"frames_ok": c.ok, "crc_errors": c.crc_errors, "framing_errors": c.framing_errors,
-           "overruns": c.overruns, "frames_lost": c.lost}
     assert got == py.counters()
-    assert c.ok == len(accepted)
-    assert c.lost == sum((b.seq - a.seq - 1) & 0xFF for a, b in zip(accepted, accepted[1:]))
+    assert got["frames_ok"] == len(accepted)
+    assert got["frames_lost"] == sum((b.seq - a.seq - 1) & 0xFF for a, b in zip(accepted, accepted[1:]))
     # Every frame that did not get through left at least one error count behind.
-    assert c.crc_errors + c.framing_errors + c.overruns >= N_FRAMES - len(accepted)
+    assert got["crc_errors"] + got["framing_errors"] + got["overruns"] >= N_FRAMES - len(accepted)
     print(f"corrupt stream: {len(accepted)} of {N_FRAMES} accepted, {len(intact)} undamaged, damage {kinds}, "
           f"counters {got}")
