@@ -145,7 +145,7 @@ class VirtualBus:
     def _listening(self, bps: float, corrupt: bool) -> list[tuple[_Receiver, int]]:
         """Receivers that hear `bps`; the others are reset, as framing errors would."""
         out = []
-        for value in {s.table[4] for s in self.servos}:
+        for value in {s.baud_value for s in self.servos}:
             rx = self._receivers.setdefault(value, _Receiver())
             rate = baud_bps(value)
             if corrupt or abs(bps - rate) > BAUD_TOLERANCE * rate:
@@ -157,7 +157,7 @@ class VirtualBus:
     def _dispatch(self, pkt: Packet, baud_value: int) -> list[Reply]:
         self.packets.append(pkt)
         self.advance_to(pkt.end)
-        here = [s for s in self.servos if s.table[4] == baud_value]
+        here = [s for s in self.servos if s.baud_value == baud_value]
         if not pkt.checksum_ok:
             return [self._reply(s, s.status(ERR_CHECKSUM), pkt.end) for s in here
                     if s.id == pkt.servo_id and s.status_return_level == 2 and not s.faults.silent]

@@ -115,18 +115,23 @@ class VirtualServo:
             raise ValueError(f"model {self.model}: only DX-117 (117) and RX-28 (28) are modelled")
         if not 0 <= self.servo_id <= 253:
             raise ValueError(f"servo id {self.servo_id} outside 0..253")
-        self.table = bytearray(TABLE_SIZE)
+        self._t = bytearray(TABLE_SIZE)  # present registers are filled in when read (_sync)
         self._factory(self.servo_id, self.baud)
         self.position = 512.0       # position units, float for smooth integration
         self.speed = 0.0            # signed speed units (+ = CCW)
         self._put(GOAL_POSITION, 512)  # at power-up the goal is the present position
         self._registered: list[tuple[int, bytes]] = []
         self._latched = 0           # shutdown errors, held until torque is re-enabled
-        self._sync()
 
     # --- control table -------------------------------------------------
+    @property
+    def table(self) -> bytearray:
+        """The control table, present values brought up to date (writes go straight in)."""
+        self._sync()
+        return self._t
+
     def _factory(self, servo_id: int, baud: int) -> None:
-        t = self.table
+        t = self._t
         t[:] = bytes(TABLE_SIZE)
         self._put(MODEL, self.model)
         t[FIRMWARE] = 0x18 if self.model == MODEL_RX28 else 0x12
@@ -147,36 +152,44 @@ class VirtualServo:
 
     def _put(self, addr: int, value: int) -> None:
         width = _REGISTERS[addr][0]
-        self.table[addr:addr + width] = int(value).to_bytes(width, "little")
+        self._t[addr:addr + width] = int(value).to_bytes(width, "little")
 
     def get(self, addr: int) -> int:
         """Value of the register starting at addr."""
         width = _REGISTERS[addr][0]
-        return int.from_bytes(self.table[addr:addr + width], "little")
+        if addr + width > PRESENT_POSITION and addr <= MOVING:
+            self._sync()
+        return int.from_bytes(self._t[addr:addr + width], "little")
 
     @property
     def id(self) -> int:
-        return self.table[ID]
+        return self._t[ID]
+
+    @property
+    def baud_value(self) -> int:
+        """The Baud Rate register now (bps = 2e6 / (value + 1))."""
+        return self._t[BAUD]
 
     @property
     def bps(self) -> float:
-        return baud_bps(self.table[BAUD])
+        return baud_bps(self._t[BAUD])
 
     @property
     def return_delay_s(self) -> float:
-        return self.table[RETURN_DELAY] * 2e-6
+        return self._t[RETURN_DELAY] * 2e-6
 
     @property
     def status_return_level(self) -> int:
-        return self.table[STATUS_RETURN_LEVEL]
+        return self._t[STATUS_RETURN_LEVEL]
 
     @property
     def wheel_mode(self) -> bool:
-        return (self.model == MODEL_RX28 and self.get(CW_LIMIT) == 0 and self.get(CCW_LIMIT) == 0)
+        t = self._t
+        return self.model == MODEL_RX28 and not (t[CW_LIMIT] | t[CW_LIMIT + 1] | t[CCW_LIMIT] | t[CCW_LIMIT + 1])
 
     @property
     def torque_enabled(self) -> bool:
-        return bool(self.table[TORQUE_ENABLE])
+        return bool(self._t[TORQUE_ENABLE])
 
     @property
     def angle_rad(self) -> float:
@@ -190,28 +203,28 @@ class VirtualServo:
 
     # --- alarms ----------------------------------------------------------
     def alarm_bits(self) -> int:
-        t = self.table
+        t = self._t
         bits = self.faults.error_bits | self._latched
         if not t[MIN_VOLTAGE] <= self.supply_v * 10 <= t[MAX_VOLTAGE]:
             bits |= ERR_VOLTAGE
         if self.temperature_c > t[TEMP_LIMIT]:
             bits |= ERR_OVERHEAT
-        if self.torque_enabled and abs(self.external_load) * 1023 > self.get(TORQUE_LIMIT):
+        if t[TORQUE_ENABLE] and abs(self.external_load) * 1023 > t[TORQUE_LIMIT] | t[TORQUE_LIMIT + 1] << 8:
             bits |= ERR_OVERLOAD
         return bits
 
     def _shutdown_check(self) -> None:
-        tripped = self.alarm_bits() & self.table[SHUTDOWN]
+        tripped = self.alarm_bits() & self._t[SHUTDOWN]
         if tripped:
             self._latched |= tripped
-            self.table[TORQUE_ENABLE] = 0
+            self._t[TORQUE_ENABLE] = 0
 
     # --- writes ------------------------------------------------------------
     def _write(self, addr: int, data: bytes) -> int:
         """Apply a WRITE; returns the error bits for it (nothing changes on a range error)."""
         if not data or addr + len(data) > TABLE_SIZE:
             return ERR_RANGE
-        image = bytearray(self.table)
+        image = bytearray(self._t)
         image[addr:addr + len(data)] = data
         touched = set()
         for a in range(addr, addr + len(data)):
@@ -222,7 +235,7 @@ class VirtualServo:
         for reg in touched:
             width, writable, vmax = _REGISTERS[reg]
             value = int.from_bytes(image[reg:reg + width], "little")
-            if not writable or (self.table[LOCK] and reg < EEPROM_END):
+            if not writable or (self._t[LOCK] and reg < EEPROM_END):
                 return ERR_RANGE
             if vmax is not None and value > vmax:
                 return ERR_RANGE
@@ -230,12 +243,12 @@ class VirtualServo:
                  and int.from_bytes(image[CCW_LIMIT:CCW_LIMIT + 2], "little") == 0)
         if MOVING_SPEED in touched and not wheel and int.from_bytes(image[32:34], "little") > 1023:
             return ERR_RANGE
-        self.table[:] = image
+        self._t[:] = image
         err = 0
         if TORQUE_ENABLE in touched and image[TORQUE_ENABLE]:
             self._latched = 0
         if GOAL_POSITION in touched or MOVING_SPEED in touched:
-            self.table[TORQUE_ENABLE] = 1
+            self._t[TORQUE_ENABLE] = 1
         if GOAL_POSITION in touched and not self.wheel_mode:
             if not self.get(CW_LIMIT) <= self.get(GOAL_POSITION) <= self.get(CCW_LIMIT):
                 err |= ERR_ANGLE
@@ -266,15 +279,15 @@ class VirtualServo:
         elif instruction == REG_WRITE:
             if len(params) >= 2:
                 self._registered = [(params[0], bytes(params[1:]))]
-                self.table[REGISTERED] = 1
+                self._t[REGISTERED] = 1
             else:
                 err = ERR_INSTRUCTION
         elif instruction == ACTION:
-            if self.table[REGISTERED]:
+            if self._t[REGISTERED]:
                 for addr, d in self._registered:
                     err |= self._write(addr, d)
                 self._registered = []
-                self.table[REGISTERED] = 0
+                self._t[REGISTERED] = 0
             else:
                 err = ERR_INSTRUCTION
         elif instruction == RESET:
@@ -300,56 +313,62 @@ class VirtualServo:
         return b"\xff\xff" + body + bytes([chk])
 
     # --- motion ------------------------------------------------------------
-    def max_speed_units(self) -> float:
-        """No-load speed at the present supply, in 0.111 rpm units."""
-        return NO_LOAD_RPM * min(self.supply_v, 18.5) / 18.5 / RPM_PER_SPEED_UNIT
-
     def step(self, dt: float) -> None:
-        """Advance the motion model by dt seconds."""
+        """Advance the motion model by dt seconds. This runs for every servo at
+        every bus event, so it reads the table bytes directly."""
         if dt <= 0:
             return
         self._shutdown_check()
-        vmax = self.max_speed_units()
-        if not self.torque_enabled:
+        t = self._t
+        if not t[TORQUE_ENABLE]:
             self.speed = 0.0
-        elif self.wheel_mode:
-            cmd = from_signbit10(self.get(MOVING_SPEED))   # + = CCW
-            self.speed = max(-vmax, min(vmax, float(cmd)))
-            self.position = (self.position + self._units_per_s(self.speed) * dt) % POSITION_UNITS
+            return
+        vmax = NO_LOAD_RPM * min(self.supply_v, 18.5) / 18.5 / RPM_PER_SPEED_UNIT
+        if self.model == MODEL_RX28 and not (t[CW_LIMIT] | t[CW_LIMIT + 1] | t[CCW_LIMIT] | t[CCW_LIMIT + 1]):
+            cmd = t[MOVING_SPEED] | (t[MOVING_SPEED + 1] & 0x03) << 8   # + = CCW
+            if t[MOVING_SPEED + 1] & 0x04:
+                cmd = -cmd
+            self.speed = speed = max(-vmax, min(vmax, float(cmd)))
+            if speed:
+                self.position = (self.position + _units_per_s(speed) * dt) % POSITION_UNITS
+            return
+        lo = t[CW_LIMIT] | t[CW_LIMIT + 1] << 8
+        hi = t[CCW_LIMIT] | t[CCW_LIMIT + 1] << 8
+        goal = min(max(t[GOAL_POSITION] | t[GOAL_POSITION + 1] << 8, lo), hi)
+        err = goal - self.position
+        if not err:                   # holding: the common case
+            self.speed = 0.0
+            return
+        limit = t[MOVING_SPEED] | (t[MOVING_SPEED + 1] & 0x03) << 8
+        v = min(float(limit), vmax) if limit else vmax
+        stride = _units_per_s(v) * dt
+        if abs(err) <= stride:
+            self.speed = err / dt / _units_per_s(1.0)
+            self.position = float(goal)
         else:
-            lo, hi = self.get(CW_LIMIT), self.get(CCW_LIMIT)
-            goal = min(max(self.get(GOAL_POSITION), lo), hi)
-            limit = self.get(MOVING_SPEED) & 0x3FF
-            v = min(float(limit), vmax) if limit else vmax
-            err = goal - self.position
-            stride = self._units_per_s(v) * dt
-            if abs(err) <= stride:
-                self.speed = err / dt / self._units_per_s(1.0) if dt else 0.0
-                self.position = float(goal)
-            else:
-                self.speed = math.copysign(v, err)
-                self.position += math.copysign(stride, err)
-        self._sync()
-
-    @staticmethod
-    def _units_per_s(speed_units: float) -> float:
-        """Position units per second at a speed in 0.111 rpm units."""
-        return speed_units * RPM_PER_SPEED_UNIT / 60.0 * 2.0 * math.pi * UNITS_PER_RAD
+            self.speed = math.copysign(v, err)
+            self.position += math.copysign(stride, err)
 
     def _sync(self) -> None:
-        """Present-value registers from the model state."""
-        t = self.table
+        """Present-value registers from the model state, as of now (the last step)."""
+        t = self._t
         self._put(PRESENT_POSITION, int(round(self.position)) % POSITION_UNITS)
         self._put(PRESENT_SPEED, signbit10(self.speed))
-        load = self.external_load * 1023 if self.torque_enabled else 0.0
+        load = self.external_load * 1023 if t[TORQUE_ENABLE] else 0.0
         self._put(PRESENT_LOAD, signbit10(load))
         t[PRESENT_VOLTAGE] = int(round(self.supply_v * 10)) & 0xFF
         t[PRESENT_TEMPERATURE] = int(round(self.temperature_c)) & 0xFF
-        goal = self.get(GOAL_POSITION)
+        goal = t[GOAL_POSITION] | t[GOAL_POSITION + 1] << 8
         margin = max(t[CW_MARGIN], t[CCW_MARGIN])
-        moving = self.wheel_mode and self.speed != 0 or (
-            not self.wheel_mode and self.torque_enabled and abs(goal - self.position) > margin)
+        wheel = self.wheel_mode
+        moving = wheel and self.speed != 0 or (
+            not wheel and t[TORQUE_ENABLE] and abs(goal - self.position) > margin)
         t[MOVING] = 1 if moving else 0
+
+
+def _units_per_s(speed_units: float) -> float:
+    """Position units per second at a speed in 0.111 rpm units."""
+    return speed_units * RPM_PER_SPEED_UNIT / 60.0 * 2.0 * math.pi * UNITS_PER_RAD
 
 
 def dx117(servo_id: int, baud: int = 34, **kw) -> VirtualServo:
