@@ -101,6 +101,7 @@ class InProcessBoard:
         self._expect = False
         self._timeout = 0.0
         self._bus_rx: deque[tuple[float, int]] = deque()
+        self._bus_rx_ends: list[float] = []   # when each queued reply's last byte arrives
         self.reset(RESET_POWER_ON)
 
     # ------------------------------------------------------------ board control
@@ -116,6 +117,7 @@ class InProcessBoard:
         lib.hs_bridge_init(self._b, self._cfg, cause, not ok)
         self._phase = "idle"
         self._bus_rx.clear()
+        self._bus_rx_ends.clear()
 
     def store_config(self, cfg_image: bytes) -> None:
         self.eeprom = bytes(cfg_image)
@@ -187,6 +189,11 @@ class InProcessBoard:
         """Run to t_end, or until `until()` is true after some event (returns True then)."""
         while True:
             t = self._next_event()
+            tick = (self._ticks + 1) * TICK_S
+            if tick < t and tick <= t_end and self._quiet_ticks(t, t_end):
+                continue
+            if tick < t:
+                t = tick
             if t > t_end:
                 break
             if t > self.now:
@@ -199,10 +206,30 @@ class InProcessBoard:
             self._events(t_end)
         return until() if until is not None else False
 
+    def _quiet_ticks(self, before: float, t_end: float) -> bool:
+        """Run the 1 ms ticks due before `before` and by `t_end` at once when nothing else
+        can happen meanwhile: every line idle, no telemetry timer, and the watchdog
+        not expiring. They then only count, and hs_bridge_tick_ms(b, n) counts the same."""
+        if self._up or self._down or self._phase != "idle" or self._bus_rx or self._refill_t != math.inf:
+            return False
+        b = self._b
+        if b.cfg.telemetry_period_ms and b.cfg.telemetry_mask:
+            return False
+        n = int(min(before, t_end) / TICK_S) - self._ticks + 1
+        while n > 0 and not ((self._ticks + n) * TICK_S < before and (self._ticks + n) * TICK_S <= t_end):
+            n -= 1
+        if b.watchdog.armed:
+            n = min(n, b.watchdog.timeout_ms - b.watchdog.quiet_ms - 1)
+        if n <= 0:
+            return False
+        lib.hs_bridge_tick_ms(b, n)
+        self._ticks += n
+        self.now = max(self.now, self._ticks * TICK_S)
+        return True
+
     def _next_event(self) -> float:
-        t = (self._ticks + 1) * TICK_S
-        if self._next_phys < t:
-            t = self._next_phys
+        """The next event other than the 1 ms tick."""
+        t = self._next_phys
         # Host-link bytes matter one frame at a time: the core acts on a frame's
         # closing 0x00 and the host reads whole frames, so only delimiters wake
         # the loop; the bytes before them are handed over by then.
@@ -218,8 +245,10 @@ class InProcessBoard:
             t = self._tx_end
         elif self._phase == "await" and self._deadline < t:
             t = self._deadline
-        if self._bus_rx and self._bus_rx[0][0] < t:
-            t = self._bus_rx[0][0]
+        # Likewise the core acts on a status packet once it is complete: bus bytes
+        # are handed over at the next event, which is at the latest the reply's end.
+        if self._bus_rx_ends and self._bus_rx_ends[0] < t:
+            t = self._bus_rx_ends[0]
         if self._faults and self._faults[0][0] < t:
             t = self._faults[0][0]
         return t
@@ -241,6 +270,8 @@ class InProcessBoard:
             _, byte = self._bus_rx.popleft()
             if lib.hs_bridge_bus_rx(b, byte) and self._phase == "await":
                 self._phase = "idle"
+        while self._bus_rx_ends and self._bus_rx_ends[0] <= now:
+            self._bus_rx_ends.pop(0)
         if self._phase == "await" and self._deadline <= now:
             lib.hs_bridge_bus_timeout(b)
             self._phase = "idle"
@@ -286,6 +317,7 @@ class InProcessBoard:
                 self.capture(r.start, "bus_rx", r.data)
             arrivals = [(r.start + (k + 1) * bt, byte) for k, byte in enumerate(r.data)]
             self._bus_rx = deque(sorted([*self._bus_rx, *arrivals], key=lambda e: e[0]))
+            self._bus_rx_ends = sorted([*self._bus_rx_ends, arrivals[-1][0]])
         if self._expect:
             self._phase = "await"
             self._deadline = now + self._timeout

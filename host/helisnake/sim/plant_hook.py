@@ -48,19 +48,18 @@ class PlantHook:
         robot = self.plant.robot
         self._joints = [self.bus.servo(int(i)) for i in robot.joint_ids.ravel()]
         self._wheels = [self.bus.servo(int(i)) for i in robot.wheel_ids]
-        self._positions = np.empty(len(self._joints))
-        self._speeds = np.empty(len(self._wheels))
+        self._positions: list[float] | None = None
         self._wheel_load = _wheel_load_fraction(robot)
 
     def __call__(self, dt: float) -> None:
         robot = self.plant.robot
-        for k, s in enumerate(self._joints):
-            self._positions[k] = s.position
-        for k, s in enumerate(self._wheels):
-            self._speeds[k] = s.speed_rad_s
-        self.plant.set_joint_angles(
-            joint_angles_from_positions(robot, self._positions.reshape(-1, 3)))
-        state = self.plant.step(dt, robot.wheel_signs * self._speeds)
+        positions = [s.position for s in self._joints]
+        if positions != self._positions:  # the joints mostly hold still
+            self._positions = positions
+            self.plant.set_joint_angles(
+                joint_angles_from_positions(robot, np.reshape(positions, (-1, 3))))
+        speeds = np.array([s.speed_rad_s for s in self._wheels])
+        state = self.plant.step(dt, robot.wheel_signs * speeds)
         if state.coiled:
             # gravity pulls each link back down its rising x: the wheels hold the
             # weight's component along their rolling direction, shared equally
