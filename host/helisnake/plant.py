@@ -143,8 +143,11 @@ class Plant:
         self._gap = math.inf
         self._rise = 0.0
         self._last = (0.0, 0.0, 0.0, 0.0)  # ω_z, v_z, slip, slip ratio
-        self._screw_key: bytes | None = None
+        self._screw_key: bytes | None = None  # wheel speeds the screw was fitted for
         self._screw = None
+        self._w_key: bytes | None = None      # wheel speeds of the last step, and from them:
+        self._w_moving = False
+        self._rolling_speed = 0.0
         self.set_joint_angles(np.zeros((robot.links - 1, 3)))
 
     # -- shape -----------------------------------------------------------------
@@ -187,24 +190,30 @@ class Plant:
         """Advance by dt s with wheel speeds (n,) rad/s (positive rolls a link along +x)."""
         if not dt >= 0.0:
             raise ValueError(f"dt {dt} s must be >= 0")
-        w = np.broadcast_to(np.asarray(wheel_speeds, dtype=float), (self.robot.links,))
+        w = np.asarray(wheel_speeds, dtype=float)
+        if w.shape != self.rolled.shape:
+            w = np.broadcast_to(w, self.rolled.shape)
         r_w = self.robot.wheel_radius
         self.t += dt
         self.rolled += r_w * w * dt
-        if self._placed is None or not np.any(w):
+        key = w.tobytes()
+        if key != self._w_key:  # wheel speeds and shape mostly hold still between steps
+            self._w_key = key
+            self._w_moving = bool(w.any())
+            self._rolling_speed = float(np.mean(np.abs(w))) * r_w
+            self._screw_key = None
+        if self._placed is None or not self._w_moving:
             # not wrapped (the plant models the pole only) or standing still
             self._last = (0.0, 0.0, 0.0, 0.0)
             return self.state()
-        key = w.tobytes()
-        if key != self._screw_key:  # wheel speeds and shape mostly hold still between steps
+        if key != self._screw_key:
             self._screw = fit_screw(self._contacts, self._rolling, w, r_w)
             self._screw_key = key
         screw = self._screw
         self.coil_angle += screw.omega_z * dt
         self.height += screw.v_z * dt
         self.slip_distance += screw.residual * dt
-        rolling_speed = float(np.mean(np.abs(w))) * r_w
-        self._last = (screw.omega_z, screw.v_z, screw.residual, screw.residual / rolling_speed)
+        self._last = (screw.omega_z, screw.v_z, screw.residual, screw.residual / self._rolling_speed)
         return self.state()
 
     def state(self) -> PlantState:

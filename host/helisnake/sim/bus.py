@@ -127,6 +127,18 @@ class VirtualBus:
     def receive_bytes(self, data: bytes, start: float, bps: float) -> list[Reply]:
         """Back-to-back bytes from the master, the first starting at `start`."""
         t = self.byte_time(bps)
+        if _one_packet(data):
+            # The usual transaction: one whole packet, framed at once by every
+            # receiver that is empty; the same as feeding it byte by byte.
+            listening = self._listening(bps, False)
+            if all(not rx.buf for rx, _ in listening):
+                end = start + len(data) * t
+                replies: list[Reply] = []
+                for rx, value in listening:
+                    rx.last_end = end
+                    pkt = Packet(data[2], data[4], bytes(data[5:-1]), (~sum(data[2:-1])) & 0xFF == data[-1], end)
+                    replies += self._dispatch(pkt, value)
+                return replies
         return self.receive_timed([(b, start + i * t) for i, b in enumerate(data)], bps)
 
     def receive_timed(self, items: list[tuple[int, float]], bps: float, corrupt: bool = False) -> list[Reply]:
@@ -194,6 +206,12 @@ class VirtualBus:
 
     def _reply(self, s: VirtualServo, status: bytes, end: float) -> Reply:
         return Reply(end + s.return_delay_s, status, s.bps, s.id)
+
+
+def _one_packet(data: bytes) -> bool:
+    """data is exactly one instruction packet as a receiver frames it."""
+    return (len(data) >= 6 and data[0] == data[1] == 0xFF and data[2] != 0xFF
+            and 2 <= data[3] <= MAX_PACKET - 4 and len(data) == data[3] + 4)
 
 
 JOINT_IDS = tuple(range(1, 19))

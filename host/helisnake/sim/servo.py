@@ -116,6 +116,7 @@ class VirtualServo:
         if not 0 <= self.servo_id <= 253:
             raise ValueError(f"servo id {self.servo_id} outside 0..253")
         self._t = bytearray(TABLE_SIZE)  # present registers are filled in when read (_sync)
+        self._rest: tuple | None = None   # the inputs under which the last step moved nothing
         self._factory(self.servo_id, self.baud)
         self.position = 512.0       # position units, float for smooth integration
         self.speed = 0.0            # signed speed units (+ = CCW)
@@ -128,6 +129,7 @@ class VirtualServo:
     def table(self) -> bytearray:
         """The control table, present values brought up to date (writes go straight in)."""
         self._sync()
+        self._rest = None
         return self._t
 
     def _factory(self, servo_id: int, baud: int) -> None:
@@ -153,6 +155,7 @@ class VirtualServo:
     def _put(self, addr: int, value: int) -> None:
         width = _REGISTERS[addr][0]
         self._t[addr:addr + width] = int(value).to_bytes(width, "little")
+        self._rest = None
 
     def get(self, addr: int) -> int:
         """Value of the register starting at addr."""
@@ -222,6 +225,7 @@ class VirtualServo:
     # --- writes ------------------------------------------------------------
     def _write(self, addr: int, data: bytes) -> int:
         """Apply a WRITE; returns the error bits for it (nothing changes on a range error)."""
+        self._rest = None
         if not data or addr + len(data) > TABLE_SIZE:
             return ERR_RANGE
         image = bytearray(self._t)
@@ -258,6 +262,7 @@ class VirtualServo:
     # --- instruction handling ---------------------------------------------
     def handle(self, instruction: int, params: bytes, broadcast: bool = False) -> bytes | None:
         """Execute one decoded instruction; returns the status packet to send, or None."""
+        self._rest = None
         err = 0
         data = b""
         reply_id = self.id   # a status answers with the id it was addressed to
@@ -314,20 +319,30 @@ class VirtualServo:
 
     # --- motion ------------------------------------------------------------
     def step(self, dt: float) -> None:
-        """Advance the motion model by dt seconds. This runs for every servo at
-        every bus event, so it reads the table bytes directly."""
+        """Advance the motion model by dt seconds."""
         if dt <= 0:
             return
+        # Most servos hold still most of the time: a servo that moved nothing in
+        # its last step moves nothing now unless its table or environment changed.
+        key = (self.position, self.speed, self.external_load, self.supply_v, self.temperature_c,
+               self.faults.error_bits)
+        if key == self._rest:
+            return
+        self._move(dt)
+        self._rest = key if self.position == key[0] and self.speed == 0.0 == key[1] else None
+
+    def _move(self, dt: float) -> None:
+        # this runs for every servo at every bus event: table bytes are read directly
         self._shutdown_check()
         t = self._t
         if not t[TORQUE_ENABLE]:
             self.speed = 0.0
             return
-        vmax = NO_LOAD_RPM * min(self.supply_v, 18.5) / 18.5 / RPM_PER_SPEED_UNIT
         if self.model == MODEL_RX28 and not (t[CW_LIMIT] | t[CW_LIMIT + 1] | t[CCW_LIMIT] | t[CCW_LIMIT + 1]):
             cmd = t[MOVING_SPEED] | (t[MOVING_SPEED + 1] & 0x03) << 8   # + = CCW
             if t[MOVING_SPEED + 1] & 0x04:
                 cmd = -cmd
+            vmax = self._vmax()
             self.speed = speed = max(-vmax, min(vmax, float(cmd)))
             if speed:
                 self.position = (self.position + _units_per_s(speed) * dt) % POSITION_UNITS
@@ -339,6 +354,7 @@ class VirtualServo:
         if not err:                   # holding: the common case
             self.speed = 0.0
             return
+        vmax = self._vmax()
         limit = t[MOVING_SPEED] | (t[MOVING_SPEED + 1] & 0x03) << 8
         v = min(float(limit), vmax) if limit else vmax
         stride = _units_per_s(v) * dt
@@ -348,6 +364,10 @@ class VirtualServo:
         else:
             self.speed = math.copysign(v, err)
             self.position += math.copysign(stride, err)
+
+    def _vmax(self) -> float:
+        """No-load speed at the present supply, in 0.111 rpm units."""
+        return NO_LOAD_RPM * min(self.supply_v, 18.5) / 18.5 / RPM_PER_SPEED_UNIT
 
     def _sync(self) -> None:
         """Present-value registers from the model state, as of now (the last step)."""
