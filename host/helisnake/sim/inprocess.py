@@ -62,7 +62,7 @@ class InProcessBoard:
                  bridge_silent_at: float | None = None, eeprom: bytes | None = None) -> None:
         self.bus = VirtualBus(default_servos() if servos is None else servos, bits_per_byte)
         self.bits_per_byte = bits_per_byte
-        self.host_bps = float(host_bps)
+        self.host_bps = host_bps
         self.physics_dt = physics_dt
         self.tx_ring = tx_ring
         self.loss, self.tx_loss = loss, tx_loss
@@ -158,8 +158,14 @@ class InProcessBoard:
         self.schedule(at, trip)
 
     @property
-    def host_byte_s(self) -> float:
-        return self.bits_per_byte / self.host_bps
+    def host_bps(self) -> float:
+        """Host line rate, bit/s (pyserial's baudrate)."""
+        return self._host_bps
+
+    @host_bps.setter
+    def host_bps(self, bps: float) -> None:
+        self._host_bps = float(bps)
+        self.host_byte_s = self.bits_per_byte / self._host_bps
 
     # ------------------------------------------------------------ host side
     def host_write(self, data: bytes) -> None:
@@ -233,12 +239,13 @@ class InProcessBoard:
         # Host-link bytes matter one frame at a time: the core acts on a frame's
         # closing 0x00 and the host reads whole frames, so only delimiters wake
         # the loop; the bytes before them are handed over by then.
+        bt = self.host_byte_s
         k = self._up.find(0)
-        if k >= 0 and self._up_t + k * self.host_byte_s < t:
-            t = self._up_t + k * self.host_byte_s
+        if k >= 0 and self._up_t + k * bt < t:
+            t = self._up_t + k * bt
         k = self._down.find(0)
-        if k >= 0 and self._down_t + k * self.host_byte_s < t:
-            t = self._down_t + k * self.host_byte_s
+        if k >= 0 and self._down_t + k * bt < t:
+            t = self._down_t + k * bt
         if self._refill_t < t:
             t = self._refill_t
         if self._phase == "tx" and self._tx_end < t:
@@ -327,6 +334,9 @@ class InProcessBoard:
 
     def _refill(self, now: float) -> None:
         """Top up the UART TX ring from the core's host TX buffer."""
+        if self._b.tx_head == self._b.tx_tail and len(self._down) < self.tx_ring:
+            self._refill_t = math.inf   # nothing to send, and room for it (the usual case)
+            return
         bt = self.host_byte_s
         started = 0
         if self._down and now >= self._down_t - bt:
