@@ -55,7 +55,8 @@ static void pump_bus(void)
     }
     if (bus_state != BUS_IDLE)
         return;
-    const hs_bus_xfer_t *x = hs_bridge_bus_next(&bridge);
+    uint8_t ready;
+    const hs_bus_xfer_t *x = hs_bridge_bus_begin(&bridge, &ready);
     if (!x)
         return;
     if (x->len == 0) { /* nothing to put on the wire: finish without touching the bus */
@@ -68,7 +69,13 @@ static void pump_bus(void)
     if (x->baud != uart_bus_baud())
         uart_bus_set_baud(x->baud);
     bus_state = x->expect_reply ? BUS_AWAITING_REPLY : BUS_SENDING;
-    uart_bus_send(x->bytes, x->len, x->expect_reply, x->reply_timeout_us);
+    /* The header leaves while the rest is built: at 1 Mbps a byte lasts 160
+     * cycles and a servo slice takes a few tens to build, so the line never waits. */
+    uart_bus_send(x->bytes, x->len, ready, x->expect_reply, x->reply_timeout_us);
+    while (ready < x->len) {
+        ready = hs_bridge_bus_fill(&bridge);
+        uart_bus_extend(ready);
+    }
 }
 
 static void pump_host_tx(void)

@@ -20,10 +20,14 @@
 static uint8_t rx_buf[RX_SIZE];
 static volatile uint8_t rx_head, rx_tail;
 
-/* Transmission state: set by uart_bus_send() before the interrupts that
- * read it are enabled, then owned by the ISRs until TXC. */
-static const uint8_t *volatile tx_next;
-static volatile uint8_t tx_left;
+/* Transmission state. tx_bytes and tx_len are set by uart_bus_send() before
+ * the interrupts that read them are enabled. The packet may still be being
+ * built: the main loop publishes how many bytes exist in tx_ready (one byte,
+ * so its stores and loads are atomic), after the bytes themselves (BARRIER).
+ * The UDRE ISR alone advances tx_pos; it never passes tx_ready, and if it
+ * catches up it parks (UDRIE off, DE still on) until uart_bus_extend(). */
+static const uint8_t *tx_bytes;
+static volatile uint8_t tx_pos, tx_len, tx_ready;
 static volatile bool tx_expect_reply;
 static volatile uint16_t tx_reply_timeout_us;
 static volatile bool tx_sent;
@@ -50,10 +54,14 @@ ISR(USART1_RX_vect)
 ISR(USART1_UDRE_vect)
 {
     IDLE_ISR_ENTER();
-    const uint8_t *p = tx_next;
-    UDR1 = *p;
-    tx_next = p + 1;
-    if (--tx_left == 0)
+    uint8_t i = tx_pos;
+    if (i == tx_ready) { /* caught up with the builder: wait for uart_bus_extend() */
+        UCSR1B = UCSRB_IDLE;
+        return;
+    }
+    UDR1 = tx_bytes[i++];
+    tx_pos = i;
+    if (i == tx_len)
         await_txc();
 }
 
@@ -90,19 +98,32 @@ uint8_t uart_bus_baud(void)
     return baud;
 }
 
-void uart_bus_send(const uint8_t *bytes, uint8_t len, bool expect_reply, uint16_t reply_timeout_us)
+void uart_bus_send(const uint8_t *bytes, uint8_t len, uint8_t ready, bool expect_reply,
+                   uint16_t reply_timeout_us)
 {
     tx_expect_reply = expect_reply;
     tx_reply_timeout_us = reply_timeout_us;
     tx_sent = false;
     hs_de_on();
-    tx_next = bytes + 1;
-    tx_left = (uint8_t)(len - 1u);
+    tx_bytes = bytes;
+    tx_len = len;
+    tx_ready = ready;
+    tx_pos = 1;
     UDR1 = bytes[0]; /* first byte without waiting for an interrupt: lowest latency */
-    if (tx_left == 0)
+    if (len == 1)
         await_txc();
     else
         UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << UDRIE1));
+}
+
+void uart_bus_extend(uint8_t ready)
+{
+    BARRIER(); /* the bytes before the count that publishes them */
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        tx_ready = ready;
+        if (tx_pos != tx_len) /* the UDRE ISR may have parked: wake it */
+            UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << UDRIE1));
+    }
 }
 
 bool uart_bus_take_sent(void)

@@ -14,10 +14,16 @@ void uart_bus_init(void);
 /* Only while no transmission is in progress. */
 void uart_bus_set_baud(uint8_t dxl_baud);
 uint8_t uart_bus_baud(void);
-/* Sends len (>= 1) bytes from bytes, which must stay untouched until the
- * transmission ends. expect_reply: the reply timeout starts at TXC; otherwise
+/* Sends len (>= 1) bytes from bytes, of which the first ready (>= 1) exist
+ * yet; uart_bus_extend() says when more do. Sent bytes must stay untouched
+ * until the transmission ends. If the line catches up with the builder it
+ * pauses with the driver on (a gap within the packet, never a cut).
+ * expect_reply: the reply timeout starts at TXC; otherwise
  * uart_bus_take_sent() reports the end. */
-void uart_bus_send(const uint8_t *bytes, uint8_t len, bool expect_reply, uint16_t reply_timeout_us);
+void uart_bus_send(const uint8_t *bytes, uint8_t len, uint8_t ready, bool expect_reply,
+                   uint16_t reply_timeout_us);
+/* bytes[0..ready) now exist (ready only grows, up to len). */
+void uart_bus_extend(uint8_t ready);
 /* True once after a no-reply transmission's last stop bit left. */
 bool uart_bus_take_sent(void);
 bool uart_bus_getc(uint8_t *c);

@@ -358,6 +358,22 @@ static int on_set_wheels(hs_bridge_t *b, const hs_msg_set_wheels_t *m, uint8_t *
     return 0;
 }
 
+/* The one SYNC_WRITE covers every servo, so separate joint and wheel packets
+ * still waiting would only repeat what it says. */
+static void queue_update(hs_bridge_t *b)
+{
+    uint8_t k = 0;
+    for (uint8_t i = 0; i < b->n_order; i++)
+        if (b->order[i] != HS_MOTION_JOINTS && b->order[i] != HS_MOTION_WHEELS)
+            b->order[k++] = b->order[i];
+    b->n_order = k;
+    b->joints_pending = 0;
+    b->joints_with_speed = false;
+    b->wheels_pending = 0;
+    if (n_servos(&b->cfg))
+        enqueue(b, HS_MOTION_UPDATE);
+}
+
 static int on_update(hs_bridge_t *b, const hs_msg_update_t *m, uint8_t *detail)
 {
     if (m->n_joints != b->cfg.n_joints) {
@@ -370,19 +386,38 @@ static int on_update(hs_bridge_t *b, const hs_msg_update_t *m, uint8_t *detail)
     }
     memcpy(b->goal, m->goal, m->n_joints * sizeof b->goal[0]);
     memcpy(b->wheel_speed, m->wheel_speed, m->n_wheels * sizeof b->wheel_speed[0]);
-    /* The one SYNC_WRITE covers every servo, so separate joint and wheel
-     * packets still waiting would only repeat what it says. */
-    uint8_t k = 0;
-    for (uint8_t i = 0; i < b->n_order; i++)
-        if (b->order[i] != HS_MOTION_JOINTS && b->order[i] != HS_MOTION_WHEELS)
-            b->order[k++] = b->order[i];
-    b->n_order = k;
-    b->joints_pending = 0;
-    b->joints_with_speed = false;
-    b->wheels_pending = 0;
-    if (n_servos(&b->cfg))
-        enqueue(b, HS_MOTION_UPDATE);
+    queue_update(b);
     return 0;
+}
+
+/* The streamed message, straight from the frame: an UPDATE that matches the
+ * servo table and whose values are in range (a u16 <= 2^k - 1 exactly when
+ * its high byte is <= (2^k - 1) >> 8) is copied once. Anything else returns
+ * false and goes through the generated decoder, which gives the exact NACK. */
+#if (HS_POSITION_MAX & 0xFF) != 0xFF || (HS_WHEEL_SPEED_MAX & 0xFF) != 0xFF
+#error "take_update checks limits by their high byte"
+#endif
+static bool take_update(hs_bridge_t *b, const uint8_t *p, uint8_t len)
+{
+    const uint8_t nj = b->cfg.n_joints, nw = b->cfg.n_wheels;
+    if (len != 2u + 2u * (nj + nw) || p[0] != nj || p[1] != nw)
+        return false;
+    const uint8_t *v = p + 3; /* high byte of the first goal */
+    for (uint8_t i = nj; i; i--, v += 2)
+        if (*v > (HS_POSITION_MAX >> 8))
+            return false;
+    for (uint8_t i = nw; i; i--, v += 2)
+        if (*v > (HS_WHEEL_SPEED_MAX >> 8))
+            return false;
+    v = p + 2;
+    uint16_t *g = b->goal;
+    for (uint8_t i = nj; i; i--, v += 2)
+        *g++ = get16(v);
+    g = b->wheel_speed;
+    for (uint8_t i = nw; i; i--, v += 2)
+        *g++ = get16(v);
+    queue_update(b);
+    return true;
 }
 
 static int on_torque(hs_bridge_t *b, const hs_msg_torque_t *m, uint8_t *detail)
@@ -483,6 +518,9 @@ static void on_frame(hs_bridge_t *b)
         hs_watchdog_feed(&b->watchdog);
         b->flags &= (uint8_t)~HS_STATUS_FAILSAFE;
     }
+    if (id == HS_MSG_UPDATE && (b->flags & HS_STATUS_SESSION) &&
+        take_update(b, hs_frame_payload(&b->rx), hs_frame_payload_len(&b->rx)))
+        return;
     if (id & 0x80) { /* bridge-to-host ids are not requests */
         reason = HS_NACK_UNKNOWN_MSG;
         detail = id;
@@ -505,6 +543,7 @@ static void on_frame(hs_bridge_t *b)
         } else {
             b->flags |= HS_STATUS_SESSION;
             hs_watchdog_feed(&b->watchdog);
+            hs_frame_new_sequence(&b->rx); /* a (re)started host numbers from anywhere */
         }
         send_identify(b);
         return;
@@ -599,58 +638,124 @@ static uint8_t servo_id(const hs_bridge_t *b, uint8_t index)
     return b->cfg.ids[index];
 }
 
-static uint8_t build_motion(hs_bridge_t *b, uint8_t kind)
-{
-    hs_dxl_sync_t s;
-    uint8_t d[4];
-    const hs_config_t *c = &b->cfg;
+/* Motion packets are SYNC_WRITEs built while they are sent: begin_motion()
+ * writes the 7 header bytes and works out the length from the selection,
+ * hs_bridge_bus_fill() appends servo slices with a running checksum, so the
+ * HAL can start the line after the header. Values are read as the slices are
+ * built; the HAL fills to completion before it feeds the bridge anything
+ * else, so the packet is one consistent snapshot of the newest command. */
+#define SYNC_HEADER_LEN 7u
+#define FILL_CHUNK 40u /* bytes per hs_bridge_bus_fill() call: ~8 servos, well ahead of the line */
 
+static uint8_t popcount32(uint32_t m)
+{
+    uint8_t n = 0;
+    for (; m; m &= m - 1u)
+        n++;
+    return n;
+}
+
+/* Selects the servos of one motion kind and writes the header; returns the
+ * packet length, 0 when the kind has no servo waiting. */
+static uint8_t begin_motion(hs_bridge_t *b, uint8_t kind)
+{
+    const hs_config_t *c = &b->cfg;
+    uint8_t n = n_servos(c);
+    uint32_t mask;
+    uint8_t addr, len_data, first = 0;
     switch (kind) {
-    case HS_MOTION_JOINTS: {
-        bool speed = b->joints_with_speed;
-        hs_dxl_sync_begin(&s, b->bus_tx, sizeof b->bus_tx, HS_DXL_ADDR_GOAL_POSITION, speed ? 4 : 2);
-        for (uint8_t i = 0; i < c->n_joints; i++) {
-            if (!(b->joints_pending & ((uint32_t)1 << i)))
-                continue;
-            put16(d, b->goal[i]);
-            put16(d + 2, b->joint_speed[i]);
-            hs_dxl_sync_add(&s, servo_id(b, i), d);
-        }
+    case HS_MOTION_JOINTS:
+        mask = b->joints_pending & index_mask(c->n_joints);
+        addr = HS_DXL_ADDR_GOAL_POSITION;
+        len_data = b->joints_with_speed ? 4 : 2;
         b->joints_pending = 0;
         b->joints_with_speed = false;
         break;
-    }
     case HS_MOTION_WHEELS:
-        hs_dxl_sync_begin(&s, b->bus_tx, sizeof b->bus_tx, HS_DXL_ADDR_MOVING_SPEED, 2);
-        for (uint8_t i = 0; i < c->n_wheels; i++) {
-            if (!(b->wheels_pending & (1u << i)))
-                continue;
-            put16(d, b->wheel_speed[i]);
-            hs_dxl_sync_add(&s, servo_id(b, (uint8_t)(c->n_joints + i)), d);
-        }
+        mask = (uint32_t)(b->wheels_pending & index_mask(c->n_wheels)) << c->n_joints;
+        addr = HS_DXL_ADDR_MOVING_SPEED;
+        len_data = 2;
+        first = c->n_joints;
         b->wheels_pending = 0;
         break;
     case HS_MOTION_TORQUE:
-        hs_dxl_sync_begin(&s, b->bus_tx, sizeof b->bus_tx, HS_DXL_ADDR_TORQUE_ENABLE, 1);
-        for (uint8_t i = 0; i < n_servos(c); i++) {
-            if (!(b->torque_pending & ((uint32_t)1 << i)))
-                continue;
-            d[0] = (b->torque_on >> i) & 1u;
-            hs_dxl_sync_add(&s, servo_id(b, i), d);
-        }
+        mask = b->torque_pending & index_mask(n);
+        addr = HS_DXL_ADDR_TORQUE_ENABLE;
+        len_data = 1;
         b->torque_pending = 0;
         break;
-    default: /* HS_MOTION_UPDATE */
-        hs_dxl_sync_begin(&s, b->bus_tx, sizeof b->bus_tx, HS_DXL_ADDR_GOAL_POSITION, 4);
-        for (uint8_t i = 0; i < n_servos(c); i++) {
-            bool joint = i < c->n_joints;
-            put16(d, joint ? b->goal[i] : WHEEL_GOAL_IGNORED);
-            put16(d + 2, joint ? b->joint_speed[i] : b->wheel_speed[i - c->n_joints]);
-            hs_dxl_sync_add(&s, servo_id(b, i), d);
-        }
+    default: /* HS_MOTION_UPDATE: every servo, goal and speed */
+        mask = 0xFFFFFFFFul; /* the fill stops at fill_end */
+        addr = HS_DXL_ADDR_GOAL_POSITION;
+        len_data = 4;
         break;
     }
-    return hs_dxl_sync_end(&s);
+    uint8_t count = kind == HS_MOTION_UPDATE ? n : popcount32(mask);
+    if (!count)
+        return 0;
+    /* at most 25 slices of 5 bytes: HS_BUS_TX_MAX holds the largest */
+    uint8_t dxl_len = (uint8_t)(count * (len_data + 1u) + 4u);
+    uint8_t *p = b->bus_tx;
+    p[0] = 0xFF;
+    p[1] = 0xFF;
+    p[2] = HS_DXL_BROADCAST;
+    p[3] = dxl_len;
+    p[4] = HS_DXL_SYNC_WRITE;
+    p[5] = addr;
+    p[6] = len_data;
+    b->fill_kind = kind;
+    b->fill_next = first;
+    b->fill_end = n;
+    b->fill_data_len = len_data;
+    b->fill_mask = mask;
+    b->fill_pos = SYNC_HEADER_LEN;
+    b->fill_sum = (uint8_t)(HS_DXL_BROADCAST + dxl_len + HS_DXL_SYNC_WRITE + addr + len_data);
+    return (uint8_t)(dxl_len + 4u);
+}
+
+uint8_t hs_bridge_bus_fill(hs_bridge_t *b)
+{
+    uint8_t pos = b->fill_pos;
+    if (!b->fill_kind)
+        return b->xfer_kind == HS_XFER_NONE ? 0 : b->xfer.len;
+    const uint8_t nj = b->cfg.n_joints;
+    const uint8_t kind = b->fill_kind, len_data = b->fill_data_len, end = b->fill_end;
+    uint8_t *out = b->bus_tx;
+    uint8_t sum = b->fill_sum;
+    uint8_t i = b->fill_next;
+    uint32_t m = b->fill_mask >> i;
+    const uint8_t stop = (uint8_t)(pos + FILL_CHUNK);
+    for (; i < end && pos < stop; i++, m >>= 1) {
+        if (!(m & 1u))
+            continue;
+        uint16_t v0, v1;
+        if (kind == HS_MOTION_TORQUE) {
+            v0 = (b->torque_on & ((uint32_t)1 << i)) ? 1u : 0u;
+            v1 = 0;
+        } else if (i < nj) {
+            v0 = b->goal[i];
+            v1 = b->joint_speed[i];
+        } else if (kind == HS_MOTION_WHEELS) {
+            v0 = b->wheel_speed[i - nj];
+            v1 = 0;
+        } else {
+            v0 = WHEEL_GOAL_IGNORED;
+            v1 = b->wheel_speed[i - nj];
+        }
+        uint8_t d[5] = {b->cfg.ids[i], (uint8_t)v0, (uint8_t)(v0 >> 8), (uint8_t)v1, (uint8_t)(v1 >> 8)};
+        for (uint8_t k = 0; k <= len_data; k++) {
+            out[pos++] = d[k];
+            sum = (uint8_t)(sum + d[k]);
+        }
+    }
+    if (i >= end) {
+        out[pos++] = (uint8_t)~sum;
+        b->fill_kind = 0;
+    }
+    b->fill_next = i;
+    b->fill_sum = sum;
+    b->fill_pos = pos;
+    return pos;
 }
 
 /* Next servo index of mask at or after start, wrapping; n > 0 and mask != 0. */
@@ -684,37 +789,54 @@ static const hs_bus_xfer_t *start_read(hs_bridge_t *b, uint8_t index)
     return start(b, HS_XFER_READ, b->bus_tx, len, b->cfg.bus_baud, HS_DXL_OVERHEAD + TELEMETRY_LEN);
 }
 
-const hs_bus_xfer_t *hs_bridge_bus_next(hs_bridge_t *b)
+const hs_bus_xfer_t *hs_bridge_bus_begin(hs_bridge_t *b, uint8_t *ready)
 {
     if (b->xfer_kind != HS_XFER_NONE)
+        return 0;
+    /* the idle pass: nothing queued costs a handful of loads */
+    if (!b->n_order && !b->pt_pending && !b->read_pending && !b->telem_due)
         return 0;
     while (b->n_order) {
         uint8_t kind = b->order[0];
         b->n_order--;
-        memmove(b->order, b->order + 1, b->n_order);
-        uint8_t len = build_motion(b, kind);
-        if (len)
+        for (uint8_t i = 0; i < b->n_order; i++)
+            b->order[i] = b->order[i + 1];
+        uint8_t len = begin_motion(b, kind);
+        if (len) {
+            *ready = SYNC_HEADER_LEN;
             return start(b, HS_XFER_MOTION, b->bus_tx, len, b->cfg.bus_baud, 0);
+        }
     }
+    const hs_bus_xfer_t *x = 0;
+    uint8_t n = n_servos(&b->cfg);
     if (b->pt_pending && tx_room(b, HS_MAX_LEN_PASSTHROUGH_REPLY)) {
         b->pt_pending = false;
-        return start(b, HS_XFER_PT, b->pt_pkt, b->pt_len, b->pt_baud, b->pt_reply_len);
-    }
-    uint8_t n = n_servos(&b->cfg);
-    if (!n || !tx_room(b, HS_MAX_LEN_TELEMETRY))
+        x = start(b, HS_XFER_PT, b->pt_pkt, b->pt_len, b->pt_baud, b->pt_reply_len);
+    } else if (!n || !tx_room(b, HS_MAX_LEN_TELEMETRY)) {
         return 0;
-    if (b->read_pending) {
+    } else if (b->read_pending) {
         uint8_t i = next_in_mask(b->read_pending, 0, n);
         b->read_pending &= ~((uint32_t)1 << i);
-        return start_read(b, i);
-    }
-    if (b->telem_due && (b->cfg.telemetry_mask & index_mask(n))) {
+        x = start_read(b, i);
+    } else if (b->telem_due && (b->cfg.telemetry_mask & index_mask(n))) {
         uint8_t i = next_in_mask(b->cfg.telemetry_mask, b->telem_next, n);
         b->telem_due = false;
         b->telem_next = (uint8_t)((i + 1u) % n);
-        return start_read(b, i);
+        x = start_read(b, i);
     }
-    return 0;
+    if (x)
+        *ready = x->len;
+    return x;
+}
+
+const hs_bus_xfer_t *hs_bridge_bus_next(hs_bridge_t *b)
+{
+    uint8_t ready;
+    const hs_bus_xfer_t *x = hs_bridge_bus_begin(b, &ready);
+    if (x)
+        while (ready < x->len)
+            ready = hs_bridge_bus_fill(b);
+    return x;
 }
 
 /* q: the 8 bytes read from address 36, or NULL when the reply carried none. */
@@ -782,6 +904,7 @@ bool hs_bridge_bus_rx(hs_bridge_t *b, uint8_t byte)
 
 void hs_bridge_bus_timeout(hs_bridge_t *b)
 {
+    b->fill_kind = 0;
     if (b->xfer_kind == HS_XFER_READ) {
         b->servo_timeouts++;
         send_telemetry(b, 0, 0, 0);
@@ -793,6 +916,7 @@ void hs_bridge_bus_timeout(hs_bridge_t *b)
 
 void hs_bridge_bus_sent(hs_bridge_t *b)
 {
+    b->fill_kind = 0;
     if (b->xfer_kind == HS_XFER_PT)
         send_pt_reply(b, HS_PT_NO_REPLY_EXPECTED, 0);
     b->xfer_kind = HS_XFER_NONE;

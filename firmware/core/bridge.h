@@ -12,6 +12,14 @@
  *   reply timer expired -> hs_bridge_bus_timeout(b)
  *   sent, no reply due  -> hs_bridge_bus_sent(b)
  *
+ * Streamed variant of "bus idle" for a HAL whose transmitter can start on a
+ * partly built packet (lower latency: a SYNC_WRITE's header goes out while
+ * its servo slices are appended):
+ *   x = hs_bridge_bus_begin(b, &ready); start sending x->bytes[0..ready)
+ *   while (ready < x->len) { ready = hs_bridge_bus_fill(b); let the line have bytes up to ready }
+ * bytes[0..ready) never change once reported. Fill to completion before any
+ * other hs_bridge_* call, so the packet is one snapshot of the commands.
+ *
  * bus_rx must see only bytes from the servos, not the bridge's own echo
  * (keep the RS-485 receiver off or RXEN clear while transmitting).
  *
@@ -46,7 +54,11 @@ void hs_bridge_note_overrun(hs_bridge_t *b);
 
 void hs_bridge_tick_ms(hs_bridge_t *b, uint16_t elapsed_ms);
 
-const hs_bus_xfer_t *hs_bridge_bus_next(hs_bridge_t *b); /* NULL when nothing to do */
+const hs_bus_xfer_t *hs_bridge_bus_next(hs_bridge_t *b); /* NULL when nothing to do; the packet is complete */
+/* As bus_next, but only x->bytes[0..*ready) are built yet (ready >= 1; x->len is final). */
+const hs_bus_xfer_t *hs_bridge_bus_begin(hs_bridge_t *b, uint8_t *ready);
+/* Builds more of the packet begun; returns how many bytes are ready (x->len when complete). */
+uint8_t hs_bridge_bus_fill(hs_bridge_t *b);
 bool hs_bridge_bus_rx(hs_bridge_t *b, uint8_t byte);      /* true when the awaited status packet is complete */
 void hs_bridge_bus_timeout(hs_bridge_t *b);
 void hs_bridge_bus_sent(hs_bridge_t *b);

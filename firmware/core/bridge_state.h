@@ -45,15 +45,41 @@ typedef enum { HS_MOTION_JOINTS = 1, HS_MOTION_WHEELS, HS_MOTION_TORQUE, HS_MOTI
 typedef enum { HS_XFER_NONE = 0, HS_XFER_MOTION, HS_XFER_READ, HS_XFER_PT } hs_xfer_kind_t;
 
 typedef struct {
+    /* Hot fields first: on the AVR, offsets below 64 are reached with one
+     * ldd/std from the struct pointer, which halves the bus path's cost. */
+    uint8_t xfer_kind;         /* hs_xfer_kind_t of the transaction in flight */
+    uint8_t n_order;
+    uint8_t order[HS_MOTION_KINDS]; /* bus queue: each motion kind waits at most once, in order of arrival */
+    bool pt_pending;
+    bool telem_due;
+    bool joints_with_speed;
+    uint8_t wheels_pending;    /* wheel index mask */
+    uint32_t read_pending;     /* READ requests, servo index mask */
+    uint32_t joints_pending;   /* joint index mask */
+    uint32_t torque_pending;   /* servo index masks */
+    uint32_t torque_on;
+
+    /* A motion SYNC_WRITE being built into bus_tx while its first bytes are
+     * already on the wire (hs_bridge_bus_begin / hs_bridge_bus_fill). */
+    uint8_t fill_kind;         /* hs_motion_t; 0 once the packet is complete */
+    uint8_t fill_next;         /* next servo index to look at */
+    uint8_t fill_end;          /* one past the last servo index */
+    uint8_t fill_data_len;     /* L: data bytes per servo */
+    uint8_t fill_pos;          /* bytes of bus_tx built so far */
+    uint8_t fill_sum;          /* running checksum sum, id byte onwards */
+    uint32_t fill_mask;        /* selected servos, bit i = index i */
+    uint8_t flags;             /* HS_STATUS_* */
+    uint8_t xfer_index;        /* servo index of a READ */
+
     hs_config_t cfg;
     hs_frame_decoder_t rx;
     hs_watchdog_t watchdog;
 
     /* Host TX: whole encoded frames, linear, compacted when the tail hits the end. */
-    uint8_t tx[HS_HOST_TX_SIZE];
     uint8_t tx_head;
     uint8_t tx_tail;
     uint8_t tx_seq;
+    uint8_t tx[HS_HOST_TX_SIZE];
 
     /* Latest commanded values; motion packets are built from them when the bus
      * is free, so a waiting packet always carries the newest command. */
@@ -61,33 +87,19 @@ typedef struct {
     uint16_t joint_speed[HS_MAX_JOINTS];
     uint16_t wheel_speed[HS_MAX_WHEELS];
 
-    /* Bus queue: each motion kind waits at most once, in order of arrival. */
-    uint8_t order[HS_MOTION_KINDS];
-    uint8_t n_order;
-    uint32_t joints_pending;   /* joint index mask */
-    bool joints_with_speed;
-    uint8_t wheels_pending;    /* wheel index mask */
-    uint32_t torque_pending;   /* servo index masks */
-    uint32_t torque_on;
-    uint32_t read_pending;     /* READ requests, servo index mask */
     uint8_t telem_next;        /* background round-robin position */
-    bool telem_due;
     uint16_t telem_ms;
 
     uint8_t pt_pkt[HS_DXL_OVERHEAD + HS_PT_PARAMS_MAX];
     uint8_t pt_len;
     uint8_t pt_baud;
     uint8_t pt_reply_len;
-    bool pt_pending;
 
     /* The transaction in flight. */
     hs_bus_xfer_t xfer;
-    uint8_t xfer_kind;         /* hs_xfer_kind_t */
-    uint8_t xfer_index;        /* servo index of a READ */
     uint8_t bus_tx[HS_BUS_TX_MAX];
     hs_dxl_parser_t bus_rx;
 
-    uint8_t flags;             /* HS_STATUS_* */
     uint8_t reset_cause;
     bool config_written;
     uint32_t hal_overruns;

@@ -52,9 +52,9 @@ typedef enum {
 } hs_dxl_result_t;
 
 typedef struct {
-    uint8_t pkt[HS_DXL_STATUS_MAX]; /* FF FF id len err params chk */
     uint8_t pos;
     uint8_t sum;
+    uint8_t pkt[HS_DXL_STATUS_MAX]; /* FF FF id len err params chk */
 } hs_dxl_parser_t;
 
 void hs_dxl_parser_reset(hs_dxl_parser_t *p);

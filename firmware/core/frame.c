@@ -19,6 +19,7 @@ void hs_frame_decoder_init(hs_frame_decoder_t *d)
     restart(d);
     d->frame_len = HS_FRAME_HEADER_LEN;
     d->next_seq = 0;
+    d->gap = 0;
     d->synced = false;
     d->count = zero;
 }
@@ -59,8 +60,8 @@ static bool end_of_frame(hs_frame_decoder_t *d)
         d->count.crc_errors++;
         return false;
     }
-    if (d->synced)
-        d->count.lost += (uint8_t)(d->raw[0] - d->next_seq);
+    d->gap = d->synced ? (uint8_t)(d->raw[0] - d->next_seq) : 0u;
+    d->count.lost += d->gap;
     d->synced = true;
     d->next_seq = (uint8_t)(d->raw[0] + 1u);
     d->count.ok++;

@@ -34,23 +34,33 @@ typedef struct {
 } hs_frame_counters_t;
 
 typedef struct {
-    uint8_t raw[HS_MAX_RAW];
+    /* scalars before raw[]: on the AVR they stay within one ldd/std offset */
     uint8_t len;       /* decoded bytes so far */
     uint8_t frame_len; /* raw length of the last good frame */
     uint8_t body;      /* bytes since the last delimiter, up to HS_MAX_BODY */
     uint8_t hold[HS_FRAME_TRAILER_LEN]; /* the newest bytes: maybe the trailer */
     uint16_t crc;      /* over the body bytes that left hold[] */
     uint8_t next_seq;
+    uint8_t gap;       /* seq numbers skipped before the last good frame */
     bool synced;       /* a good frame has been seen, so next_seq means something */
     bool overlong;
     hs_cobs_dec_t cobs;
     hs_frame_counters_t count;
+    uint8_t raw[HS_MAX_RAW];
 } hs_frame_decoder_t;
 
 void hs_frame_decoder_init(hs_frame_decoder_t *d);
 /* True when byte completed a good frame; read it with the accessors below
  * before the next call. */
 bool hs_frame_rx(hs_frame_decoder_t *d, uint8_t byte);
+
+/* The frame just accepted starts a new sequence (a HELLO from a restarted
+ * host): the seq numbers it skipped were never sent, so they are not lost. */
+static inline void hs_frame_new_sequence(hs_frame_decoder_t *d)
+{
+    d->count.lost -= d->gap;
+    d->gap = 0;
+}
 
 static inline uint8_t hs_frame_seq(const hs_frame_decoder_t *d) { return d->raw[0]; }
 static inline uint8_t hs_frame_msg_id(const hs_frame_decoder_t *d) { return d->raw[1]; }

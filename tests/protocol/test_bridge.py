@@ -487,3 +487,26 @@ def test_overrun_from_hal_counted(b, host):
     lib.hs_bridge_note_overrun(b.b)
     host.send("GET_STATUS")
     assert host.recv()[0].overruns == 1
+
+
+def test_hello_from_a_restarted_host_is_not_counted_as_lost_frames(b, host):
+    for _ in range(5):
+        host.send("HEARTBEAT")
+    again = Host(b)                       # a new host process: its own numbering
+    again.enc.seq = 200
+    again.send("HELLO", spec_hash=SPEC_HASH)
+    again.send("GET_STATUS")
+    status = [m for m in again.recv() if m.name == "STATUS"][0]
+    assert status.frames_lost == 0
+    again.enc.seq = (again.enc.seq + 3) & 0xFF   # a real gap after the HELLO still counts
+    again.send("GET_STATUS")
+    status = [m for m in again.recv() if m.name == "STATUS"][0]
+    assert status.frames_lost == 3
+
+
+def test_rejected_hello_does_not_restart_the_sequence(b, host):
+    host.enc.seq = (host.enc.seq + 4) & 0xFF
+    host.send("HELLO", spec_hash=SPEC_HASH ^ 1)
+    host.send("GET_STATUS")
+    status = [m for m in host.recv() if m.name == "STATUS"][0]
+    assert status.frames_lost == 4
