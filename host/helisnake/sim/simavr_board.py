@@ -22,10 +22,14 @@ DEFAULT_ELF = ROOT / "firmware" / "build" / "helisnake.elf"
 PINS_H = ROOT / "firmware" / "avr" / "pins.h"
 F_CPU = 16_000_000
 BITS_PER_BYTE = 11          # simavr frames 8N1 as 11 bits (it counts a parity bit)
-# simavr's TX timer is not tied to each UDR write: its TXC comes up to ~2 bit-times
-# before write + byte-time. A byte counts as cut short only when the driver drops
-# more than this many bit-times before its end; releasing on UDRE instead of TXC
-# drops it about a whole byte early and is still caught.
+# simavr's UART transmits on a pump that ticks every byte-time from the write that
+# started it: a byte ends (TXC/UDRE) at the first tick after its UDR write, so a
+# byte written late (its UDRE interrupt held up by another ISR) is shorter on
+# simavr's line than a real one. Bus bytes are timed on that pump (see
+# _pump_end), which is where simavr's TXC, and so the driver release, comes.
+# A byte counts as cut short only when the driver drops more than this many
+# bit-times before its end; releasing on UDRE instead of TXC drops it about a
+# whole byte early and is still caught.
 DE_SLACK_BITS = 4
 BAUD_TOLERANCE = 0.03
 FRAMING_ERROR = 0x8000
@@ -117,6 +121,8 @@ class SimavrBoard:
         self._pending: list[BusByte] = []
         self._host_line_free = 0
         self._de = 0
+        self._pump = 0              # cycle at which the last bus byte ends on simavr's TX pump
+        self._pump_restart = True   # the driver rose since: a new packet restarts the pump
 
     # --- time -------------------------------------------------------------
     @property
@@ -229,15 +235,16 @@ class SimavrBoard:
                     if self.capture:
                         self.capture.host_out(cyc, e.value)
                 elif kind == EV_BUS_TX:
-                    # simavr times each byte from its UDR write (its TXC fires one
-                    # byte-time later), so that is the wire time on the same clock
                     bps = float(e.aux)
-                    end = cyc + self.byte_cycles(bps)
-                    self._pending.append(BusByte(cyc, cyc, end, e.value, bps, bool(self._de)))
+                    end = self._pump_end(cyc, self.byte_cycles(bps))
+                    self._pending.append(BusByte(cyc, end - self.byte_cycles(bps), end, e.value, bps,
+                                                 bool(self._de)))
                 elif kind == EV_PIN:
                     if e.aux == TAG_DE:
                         if not e.value:
                             self._release(cyc)
+                        else:
+                            self._pump_restart = True
                         self._de = e.value
                         self.de_edges.append((cyc, e.value))
                         if self.capture:
@@ -248,12 +255,28 @@ class SimavrBoard:
                     self.resets.append(cyc)
                     self._de = 0
                     self._pending.clear()
+                    self._pump_restart = True
                     if self.capture:
                         self.capture.note(cyc, "RESET (watchdog)")
             if n < 4096:
                 break
         if self._de:
             self._release(self.cycle, driver_still_on=True)
+
+    def _pump_end(self, write: int, cpb: int) -> int:
+        """When a byte written to UDR1 at `write` ends on simavr's TX pump. The
+        first byte of a packet (or one written a byte-time after the line went
+        idle, when the pump has stopped) starts the pump; a byte written while it
+        still ticks ends on its next tick."""
+        if self._pump_restart or write >= self._pump + cpb:
+            end = write + cpb
+        elif write < self._pump:        # queued behind the byte in the shift register
+            end = self._pump + cpb
+        else:
+            end = self._pump + cpb * ((write - self._pump) // cpb + 1)
+        self._pump_restart = False
+        self._pump = end
+        return end
 
     def _release(self, cycle: int, driver_still_on: bool = False) -> None:
         """Hand the bus the bytes finished by `cycle`; the driver is dropping there
