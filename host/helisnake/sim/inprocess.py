@@ -213,10 +213,12 @@ class InProcessBoard:
         return until() if until is not None else False
 
     def _quiet_ticks(self, before: float, t_end: float) -> bool:
-        """Run the 1 ms ticks due before `before` and by `t_end` at once when nothing else
-        can happen meanwhile: every line idle, no telemetry timer, and the watchdog
-        not expiring. They then only count, and hs_bridge_tick_ms(b, n) counts the same."""
-        if self._up or self._down or self._phase != "idle" or self._bus_rx or self._refill_t != math.inf:
+        """Run the 1 ms ticks due before `before` and by `t_end` at once when they only
+        count: no telemetry timer, the watchdog not expiring, and nothing for the core
+        to send (refill_t infinite). hs_bridge_tick_ms(b, n) then counts the same, and
+        nothing else can happen between two events: bytes in flight reach the core or
+        the host by the next one, which is before the first that could act on them."""
+        if self._refill_t != math.inf:
             return False
         b = self._b
         if b.cfg.telemetry_period_ms and b.cfg.telemetry_mask:

@@ -19,6 +19,7 @@ Behaviour follows the ROBOTIS e-manual for the AX/RX/DX generation:
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -75,6 +76,13 @@ NO_LOAD_RPM = 85.0              # at 18.5 V
 STALL_TORQUE_NM = 3.7
 
 
+@functools.cache
+def _registers_in(addr: int, n: int) -> frozenset[int] | None:
+    """Registers a write of n bytes at addr touches; None when a byte is no register's."""
+    owners = [_BYTE_OWNER.get(a) for a in range(addr, addr + n)]
+    return None if None in owners else frozenset(o[0] for o in owners)
+
+
 def baud_bps(value: int) -> float:
     """Dynamixel baud register value to bit/s."""
     return 2_000_000.0 / (value + 1)
@@ -116,7 +124,9 @@ class VirtualServo:
         if not 0 <= self.servo_id <= 253:
             raise ValueError(f"servo id {self.servo_id} outside 0..253")
         self._t = bytearray(TABLE_SIZE)  # present registers are filled in when read (_sync)
-        self._rest: tuple | None = None   # the inputs under which the last step moved nothing
+        self._steady: tuple | None = None  # inputs under which the last step held its speed
+        self._drift_rate = 0.0             # position units/s meanwhile, owed for _drift_dt s
+        self._drift_dt = 0.0
         self._factory(self.servo_id, self.baud)
         self.position = 512.0       # position units, float for smooth integration
         self.speed = 0.0            # signed speed units (+ = CCW)
@@ -129,7 +139,7 @@ class VirtualServo:
     def table(self) -> bytearray:
         """The control table, present values brought up to date (writes go straight in)."""
         self._sync()
-        self._rest = None
+        self._steady = None
         return self._t
 
     def _factory(self, servo_id: int, baud: int) -> None:
@@ -155,7 +165,7 @@ class VirtualServo:
     def _put(self, addr: int, value: int) -> None:
         width = _REGISTERS[addr][0]
         self._t[addr:addr + width] = int(value).to_bytes(width, "little")
-        self._rest = None
+        self._steady = None
 
     def get(self, addr: int) -> int:
         """Value of the register starting at addr."""
@@ -195,6 +205,20 @@ class VirtualServo:
         return bool(self._t[TORQUE_ENABLE])
 
     @property
+    def position(self) -> float:
+        """Present position in position units (0..1023 = 0..300°)."""
+        if self._drift_dt:
+            self._position = (self._position + self._drift_rate * self._drift_dt) % POSITION_UNITS
+            self._drift_dt = 0.0
+        return self._position
+
+    @position.setter
+    def position(self, value: float) -> None:
+        self._position = value
+        self._drift_dt = 0.0
+        self._steady = None
+
+    @property
     def angle_rad(self) -> float:
         """Present angle from the centre (512), radians, + = CCW."""
         return (self.position - 512.0) * RAD_PER_POSITION
@@ -221,21 +245,18 @@ class VirtualServo:
         if tripped:
             self._latched |= tripped
             self._t[TORQUE_ENABLE] = 0
+            self._steady = None
 
     # --- writes ------------------------------------------------------------
     def _write(self, addr: int, data: bytes) -> int:
         """Apply a WRITE; returns the error bits for it (nothing changes on a range error)."""
-        self._rest = None
         if not data or addr + len(data) > TABLE_SIZE:
+            return ERR_RANGE
+        touched = _registers_in(addr, len(data))
+        if touched is None:
             return ERR_RANGE
         image = bytearray(self._t)
         image[addr:addr + len(data)] = data
-        touched = set()
-        for a in range(addr, addr + len(data)):
-            owner = _BYTE_OWNER.get(a)
-            if owner is None:
-                return ERR_RANGE
-            touched.add(owner[0])
         for reg in touched:
             width, writable, vmax = _REGISTERS[reg]
             value = int.from_bytes(image[reg:reg + width], "little")
@@ -247,12 +268,16 @@ class VirtualServo:
                  and int.from_bytes(image[CCW_LIMIT:CCW_LIMIT + 2], "little") == 0)
         if MOVING_SPEED in touched and not wheel and int.from_bytes(image[32:34], "little") > 1023:
             return ERR_RANGE
-        self._t[:] = image
+        if image != self._t:
+            self._steady = None
+            self._t[:] = image
         err = 0
-        if TORQUE_ENABLE in touched and image[TORQUE_ENABLE]:
+        if TORQUE_ENABLE in touched and image[TORQUE_ENABLE] and self._latched:
             self._latched = 0
-        if GOAL_POSITION in touched or MOVING_SPEED in touched:
+            self._steady = None
+        if (GOAL_POSITION in touched or MOVING_SPEED in touched) and not self._t[TORQUE_ENABLE]:
             self._t[TORQUE_ENABLE] = 1
+            self._steady = None
         if GOAL_POSITION in touched and not self.wheel_mode:
             if not self.get(CW_LIMIT) <= self.get(GOAL_POSITION) <= self.get(CCW_LIMIT):
                 err |= ERR_ANGLE
@@ -262,7 +287,6 @@ class VirtualServo:
     # --- instruction handling ---------------------------------------------
     def handle(self, instruction: int, params: bytes, broadcast: bool = False) -> bytes | None:
         """Execute one decoded instruction; returns the status packet to send, or None."""
-        self._rest = None
         err = 0
         data = b""
         reply_id = self.id   # a status answers with the id it was addressed to
@@ -278,7 +302,8 @@ class VirtualServo:
                 if addr + n > TABLE_SIZE or n == 0:
                     err = ERR_RANGE
                 else:
-                    data = bytes(self.table[addr:addr + n])
+                    self._sync()
+                    data = bytes(self._t[addr:addr + n])
         elif instruction == WRITE:
             err = self._write(params[0], params[1:]) if len(params) >= 2 else ERR_INSTRUCTION
         elif instruction == REG_WRITE:
@@ -322,22 +347,29 @@ class VirtualServo:
         """Advance the motion model by dt seconds."""
         if dt <= 0:
             return
-        # Most servos hold still most of the time: a servo that moved nothing in
-        # its last step moves nothing now unless its table or environment changed.
-        key = (self.position, self.speed, self.external_load, self.supply_v, self.temperature_c,
-               self.faults.error_bits)
-        if key == self._rest:
+        # Most servos hold still, or turn as wheels at a constant speed, most of the
+        # time: unless its table or environment has changed since, a servo whose
+        # last step kept its speed does the same again, so only the time is noted.
+        key = (self.speed, self.external_load, self.supply_v, self.temperature_c, self.faults.error_bits)
+        if key == self._steady:
+            self._drift_dt += dt
             return
-        self._move(dt)
-        self._rest = key if self.position == key[0] and self.speed == 0.0 == key[1] else None
+        pos = self.position
+        wheel = self._move(dt)
+        if self.speed == key[0] and (wheel or self._position == pos and not key[0]):
+            self._steady = key
+            self._drift_rate = _units_per_s(self.speed) if wheel else 0.0
+        else:
+            self._steady = None
 
-    def _move(self, dt: float) -> None:
-        # this runs for every servo at every bus event: table bytes are read directly
+    def _move(self, dt: float) -> bool:
+        """One step of the motion model; True when in wheel mode. This runs for
+        every servo at every bus event: table bytes are read directly."""
         self._shutdown_check()
         t = self._t
         if not t[TORQUE_ENABLE]:
             self.speed = 0.0
-            return
+            return False
         if self.model == MODEL_RX28 and not (t[CW_LIMIT] | t[CW_LIMIT + 1] | t[CCW_LIMIT] | t[CCW_LIMIT + 1]):
             cmd = t[MOVING_SPEED] | (t[MOVING_SPEED + 1] & 0x03) << 8   # + = CCW
             if t[MOVING_SPEED + 1] & 0x04:
@@ -345,25 +377,26 @@ class VirtualServo:
             vmax = self._vmax()
             self.speed = speed = max(-vmax, min(vmax, float(cmd)))
             if speed:
-                self.position = (self.position + _units_per_s(speed) * dt) % POSITION_UNITS
-            return
+                self._position = (self._position + _units_per_s(speed) * dt) % POSITION_UNITS
+            return True
         lo = t[CW_LIMIT] | t[CW_LIMIT + 1] << 8
         hi = t[CCW_LIMIT] | t[CCW_LIMIT + 1] << 8
         goal = min(max(t[GOAL_POSITION] | t[GOAL_POSITION + 1] << 8, lo), hi)
-        err = goal - self.position
-        if not err:                   # holding: the common case
+        err = goal - self._position
+        if not err:                   # holding
             self.speed = 0.0
-            return
+            return False
         vmax = self._vmax()
         limit = t[MOVING_SPEED] | (t[MOVING_SPEED + 1] & 0x03) << 8
         v = min(float(limit), vmax) if limit else vmax
         stride = _units_per_s(v) * dt
         if abs(err) <= stride:
             self.speed = err / dt / _units_per_s(1.0)
-            self.position = float(goal)
+            self._position = float(goal)
         else:
             self.speed = math.copysign(v, err)
-            self.position += math.copysign(stride, err)
+            self._position += math.copysign(stride, err)
+        return False
 
     def _vmax(self) -> float:
         """No-load speed at the present supply, in 0.111 rpm units."""
