@@ -4,10 +4,20 @@ running on simavr, with the virtual servos on its bus.
     serial.serial_for_url("simavr://firmware/build/helisnake.elf", baudrate=115200, timeout=0.1)
 
 The port's baudrate is the host line rate (a mismatch with the firmware's UART0
-garbles bytes as on a real line). A background thread runs the board.
+garbles bytes as on a real line).
+
+Time. With speed=fast the board runs on virtual time, exactly as ``sim://``:
+the port carries a ``clock`` (:class:`helisnake.clock.VirtualClock`) whose time
+is the simulated time, and the board moves forward only while the host sleeps
+on that clock or waits in ``read()`` (timeouts are simulated seconds), so runs
+are as fast as the emulation and repeat exactly. Otherwise a background thread
+runs the board paced to the wall clock: at speed=realtime the port has no
+clock (the host's wall clock is the board's); at another factor its ``clock``
+reads the simulated time and sleeps until the board has got there, so the
+host's heartbeats keep their simulated spacing.
 Options:
   speed=realtime (default) | fast | <factor>   simulated seconds per wall second;
-                                                 fast runs flat out
+                                                 fast runs on virtual time
   servos=default (18 DX-117 ids 1-18, 7 RX-28 ids 21-27, wheel mode) | factory
         (one DX-117 id 1 at 57142 bps) | none
   servo_baud=<Dynamixel baud value>              default 1 (1 Mbps)
@@ -24,11 +34,13 @@ from pathlib import Path
 
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
+from helisnake.clock import VirtualClock
 from helisnake.sim.bus import VirtualBus, default_bus
 from helisnake.sim.servo import dx117
 from helisnake.sim.simavr_board import DEFAULT_ELF, ROOT, BoardError, SimavrBoard
 
 SLICE_S = 0.001      # simulated time per step of the background thread
+MAX_BLOCK_S = 60.0   # a virtual-time read with timeout=None gives up after this much simulated time
 
 
 def _elf_path(parts: urllib.parse.SplitResult) -> Path:
@@ -54,6 +66,7 @@ class Serial(SerialBase):
         self._stop = threading.Event()
         self._failure: str | None = None
         self._speed: float | None = 1.0
+        self.clock: VirtualClock | _PacedClock | None = None
         super().__init__(*args, **kwargs)
 
     # --- URL --------------------------------------------------------------
@@ -113,6 +126,11 @@ class Serial(SerialBase):
             raise SerialException(f"simavr://: {e}") from e
         self.bus = self.board.bus
         self.is_open = True
+        if self._speed is None:
+            self.clock = VirtualClock(lambda: self.board.time, self._advance)
+            return
+        if self._speed != 1.0:
+            self.clock = _PacedClock(self)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="simavr-board", daemon=True)
         self._thread.start()
@@ -134,6 +152,16 @@ class Serial(SerialBase):
             with self.lock:
                 self.board.host_baud = self._baudrate
 
+    # --- virtual time (speed=fast) ------------------------------------------
+    def _advance(self, seconds: float, stop_on_host_bytes: int = 0) -> None:
+        """Run the board `seconds` of simulated time forward (or until that many host bytes wait)."""
+        try:
+            with self.lock:
+                self.board.run_for(seconds, stop_on_host_bytes)
+        except BoardError as e:
+            self._failure = f"simulated bridge stopped: {e}"
+            raise SerialException(self._failure) from e
+
     # --- the board thread -------------------------------------------------
     def _run(self) -> None:
         board = self.board
@@ -145,7 +173,7 @@ class Serial(SerialBase):
                     out = board.host_read()
                     if out:
                         self._rx += out
-                        self._data.notify_all()
+                    self._data.notify_all()   # new bytes, and the time for a _PacedClock
                     sim = board.time
                 if self._speed is not None:
                     ahead = (sim - sim0) / self._speed - (time.monotonic() - wall0)
@@ -168,7 +196,7 @@ class Serial(SerialBase):
     def in_waiting(self) -> int:
         self._check()
         with self.lock:
-            return len(self._rx)
+            return len(self._rx) if self._thread else self.board.host_in_waiting
 
     @property
     def out_waiting(self) -> int:
@@ -178,6 +206,11 @@ class Serial(SerialBase):
 
     def read(self, size: int = 1) -> bytes:
         self._check()
+        if self._thread is None:
+            board = self.board
+            if board.host_in_waiting < size and self._timeout != 0:
+                self._advance(MAX_BLOCK_S if self._timeout is None else self._timeout, size)
+            return board.host_read(size)
         deadline = None if self._timeout is None else time.monotonic() + self._timeout
         with self._data:
             while len(self._rx) < size and not self._failure and self.is_open:
@@ -202,14 +235,19 @@ class Serial(SerialBase):
         return len(data)
 
     def flush(self) -> None:
-        """Wait until every written byte has reached the firmware's UART."""
+        """Wait (in virtual time: run) until every written byte has reached the firmware's UART."""
         while self.out_waiting:
-            time.sleep(0.0005)
+            if self._thread is None:
+                self._advance(10.0 / self._baudrate)
+            else:
+                time.sleep(0.0005)
 
     def reset_input_buffer(self) -> None:
         self._check()
         with self.lock:
             self._rx.clear()
+            if self._thread is None:
+                self.board.host_read()
 
     def reset_output_buffer(self) -> None:
         self._check()
@@ -219,3 +257,22 @@ class Serial(SerialBase):
     def cancel_read(self) -> None:
         with self._data:
             self._data.notify_all()
+
+
+class _PacedClock:
+    """Simulated time of a port whose thread paces the board to the wall clock
+    at a factor: `sleep` waits until the board has run that far."""
+
+    def __init__(self, port: Serial) -> None:
+        self._port = port
+
+    def now(self) -> float:
+        with self._port.lock:
+            return self._port.board.time
+
+    def sleep(self, seconds: float) -> None:
+        port = self._port
+        with port._data:
+            end = port.board.time + seconds
+            while port.board.time < end and not port._failure and port._thread is not None:
+                port._data.wait(0.05)
