@@ -49,6 +49,9 @@ class PlantHook:
         self._joints = [self.bus.servo(int(i)) for i in robot.joint_ids.ravel()]
         self._wheels = [self.bus.servo(int(i)) for i in robot.wheel_ids]
         self._positions: list[float] | None = None
+        self._speeds: list[float] | None = None
+        self._w = np.zeros(len(self._wheels))
+        self._signs = [float(x) for x in robot.wheel_signs]
         self._wheel_load = _wheel_load_fraction(robot)
 
     def __call__(self, dt: float) -> None:
@@ -58,13 +61,16 @@ class PlantHook:
             self._positions = positions
             self.plant.set_joint_angles(
                 joint_angles_from_positions(robot, np.reshape(positions, (-1, 3))))
-        speeds = np.array([s.speed_rad_s for s in self._wheels])
-        state = self.plant.step(dt, robot.wheel_signs * speeds)
+        speeds = [s.speed for s in self._wheels]
+        if speeds != self._speeds:        # and the wheels mostly keep their speed
+            self._speeds = speeds
+            self._w = robot.wheel_signs * np.array([s.speed_rad_s for s in self._wheels])
+        state = self.plant.step(dt, self._w)
         if state.coiled:
             # gravity pulls each link back down its rising x: the wheels hold the
             # weight's component along their rolling direction, shared equally
             load = self._wheel_load * self.plant.rise_sine
-            for s, sign in zip(self._wheels, robot.wheel_signs):
+            for s, sign in zip(self._wheels, self._signs):
                 s.external_load = -sign * load
         now = self.bus.now + dt
         if now >= self._next_sample:
