@@ -92,3 +92,24 @@ def test_host_baud_is_the_port_baudrate() -> None:
     port.baudrate = 57600
     assert port.board.host_bps == 57600
     port.close()
+
+
+def test_failsafe_fires_on_time_within_one_long_advance(open_sim) -> None:
+    """Quiet 1 ms ticks run in batches; the watchdog must still expire on its tick."""
+    from helisnake import protocol_spec as spec
+    from helisnake.sim.bus import WHEEL_IDS
+    from helisnake.sim.servo import MOVING_SPEED
+
+    link = open_sim()
+    link.drive(1.0)
+    link.sleep(0.3)
+    board = link.port.board
+    stops: list[float] = []
+    board.capture = lambda t, kind, pkt: stops.append(t) if kind == "bus_tx" else None
+    silent_from = board.now
+    board.advance(100.0)                 # one call, far past the uint16 ms of one tick call
+    assert board.now == pytest.approx(silent_from + 100.0)
+    assert not any(link.port.bus.servo(i).get(MOVING_SPEED) for i in WHEEL_IDS)
+    assert board.core.failsafes == 1
+    watchdog = spec.WATCHDOG_MS_DEFAULT / 1000
+    assert watchdog - 0.002 <= stops[0] - silent_from <= watchdog + 0.005   # the wheel stop

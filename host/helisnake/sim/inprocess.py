@@ -226,6 +226,7 @@ class InProcessBoard:
         n = int(min(before, t_end) / TICK_S) - self._ticks + 1
         while n > 0 and not ((self._ticks + n) * TICK_S < before and (self._ticks + n) * TICK_S <= t_end):
             n -= 1
+        n = min(n, 0xFFFF)   # elapsed_ms is a uint16_t
         if b.watchdog.armed:
             n = min(n, b.watchdog.timeout_ms - b.watchdog.quiet_ms - 1)
         if n <= 0:
