@@ -161,3 +161,26 @@ def test_steppers_run_with_the_servos(bus):
     bus.advance_to(0.25)
     bus.advance_to(0.5)
     assert seen == [0.25, 0.25]
+
+
+def test_servos_holding_still_or_turning_steadily_still_see_every_change(bus, port):
+    """Steps that cannot move a servo are skipped and a steady wheel's position is
+    owed until read; none of that may hide a change to its table or environment."""
+    wheel, joint = bus.servo(23), bus.servo(5)
+    ph.write2ByteTxRx(port, 23, sv.MOVING_SPEED, 300)
+    ph.write2ByteTxRx(port, 5, sv.GOAL_POSITION, 512)     # holding where it is
+    p0, t0 = wheel.position, bus.now
+    for k in range(1, 401):
+        bus.advance_to(t0 + k * 0.005)
+    units = 300 * 0.111 * 6 * 2.0 * 1024 / 300            # 0.111 rpm units -> deg/s -> units in 2 s
+    assert (wheel.position - p0) % 1024 == pytest.approx(units % 1024, abs=1e-6)
+    assert ph.read2ByteTxRx(port, 23, sv.PRESENT_POSITION)[0] == round(wheel.position) % 1024
+    joint.table[sv.GOAL_POSITION:sv.GOAL_POSITION + 2] = (600).to_bytes(2, "little")   # poked
+    bus.advance_to(bus.now + 0.005)
+    assert joint.position > 512 and joint.speed > 0
+    wheel.external_load = 1.2                             # beyond the torque limit
+    bus.advance_to(bus.now + 0.005)
+    assert not wheel.torque_enabled and wheel.speed == 0
+    joint.position = 100.0                                # moved by hand
+    bus.advance_to(bus.now + 0.005)
+    assert 100.0 < joint.position < 600
