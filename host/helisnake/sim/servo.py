@@ -374,7 +374,7 @@ class VirtualServo:
             cmd = t[MOVING_SPEED] | (t[MOVING_SPEED + 1] & 0x03) << 8   # + = CCW
             if t[MOVING_SPEED + 1] & 0x04:
                 cmd = -cmd
-            vmax = self._vmax()
+            vmax = self.max_speed_units()
             self.speed = speed = max(-vmax, min(vmax, float(cmd)))
             if speed:
                 self._position = (self._position + _units_per_s(speed) * dt) % POSITION_UNITS
@@ -386,7 +386,7 @@ class VirtualServo:
         if not err:                   # holding
             self.speed = 0.0
             return False
-        vmax = self._vmax()
+        vmax = self.max_speed_units()
         limit = t[MOVING_SPEED] | (t[MOVING_SPEED + 1] & 0x03) << 8
         v = min(float(limit), vmax) if limit else vmax
         stride = _units_per_s(v) * dt
@@ -398,7 +398,7 @@ class VirtualServo:
             self._position += math.copysign(stride, err)
         return False
 
-    def _vmax(self) -> float:
+    def max_speed_units(self) -> float:
         """No-load speed at the present supply, in 0.111 rpm units."""
         return NO_LOAD_RPM * min(self.supply_v, 18.5) / 18.5 / RPM_PER_SPEED_UNIT
 
