@@ -11,7 +11,8 @@ as a discrete-event simulation in seconds:
 - bus: a transaction's bytes leave at its baud, the servos answer after their
   return delay at their own baud, reply bytes reach the core as they arrive,
   and the reply timer starts when the last stop bit has left;
-- a 1 ms tick drives the core's watchdog and telemetry timers;
+- a 1 ms tick drives the core's watchdog and telemetry timers (runs of ticks
+  that can only count are handed over in one hs_bridge_tick_ms call);
 - the servos (and the `bus.steppers`, where a plant hooks in) move at every
   packet they receive, and after `physics_dt` without one.
 

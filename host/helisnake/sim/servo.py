@@ -16,6 +16,10 @@ Behaviour follows the ROBOTIS e-manual for the AX/RX/DX generation:
 - errors named in the Shutdown register (default overheating and overload)
   switch torque off, as the real servo does;
 - writing Goal Position or Moving Speed enables torque.
+
+Speed: the present-value registers are filled in when something reads them,
+and a step that cannot change a servo (holding still, or turning at a steady
+wheel speed) only notes the time, so a bus of mostly idle servos costs little.
 """
 from __future__ import annotations
 
