@@ -19,7 +19,7 @@ demo-climb: setup native
 
 demo-avr: setup sim-harness firmware
 	@mkdir -p $(CLIMB_OUT)
-	$(VENV)/bin/helisnake climb --port 'simavr://?speed=realtime' $(CLIMB_ARGS) --height $(CLIMB_AVR_HEIGHT) \
+	$(VENV)/bin/helisnake climb --port 'simavr://?speed=fast' $(CLIMB_ARGS) --height $(CLIMB_AVR_HEIGHT) \
 	  --log $(CLIMB_OUT)/climb-avr.csv --summary-json $(CLIMB_OUT)/climb-avr.json
 	$(VENV)/bin/helisnake report $(CLIMB_OUT)/climb-avr.csv -o $(CLIMB_OUT)/climb-avr.png
 
