@@ -13,12 +13,13 @@ void idle_init(void)
 void idle_sleep(void)
 {
     cli();
-    if (!idle_woken) {
+    while (!idle_woken) {
         hs_busy_off();
         sleep_enable();
         sei(); /* the instruction after sei runs before any interrupt: no lost wake-up */
         sleep_cpu();
         sleep_disable();
+        cli();
     }
     sei();
     hs_busy_on();

@@ -1,8 +1,11 @@
 /* Sleeping when there is nothing to do, without missing a wake-up.
- * Every ISR starts with IDLE_ISR_ENTER(): it raises the BUSY pin and notes
- * that something happened. The main loop calls idle_begin_pass() before it
- * polls its sources and idle_sleep() after: if any ISR ran in between, the
- * loop goes round again instead of sleeping on an unhandled event. */
+ * Every ISR starts with IDLE_ISR_ENTER(), which raises the BUSY pin and notes
+ * that the main loop has something to do, or with IDLE_ISR_BUSY() when it
+ * leaves the loop nothing (a byte moved between a ring and a UART): then the
+ * CPU goes back to sleep without a pass. The main loop calls
+ * idle_begin_pass() before it polls its sources and idle_sleep() after: if a
+ * waking ISR ran in between, the loop goes round again instead of sleeping
+ * on an unhandled event. */
 #ifndef HS_IDLE_H
 #define HS_IDLE_H
 
@@ -12,16 +15,18 @@
 
 extern volatile uint8_t idle_woken;
 
+#define IDLE_ISR_BUSY() hs_busy_on()
+#define IDLE_WAKE() (idle_woken = 1)
 #define IDLE_ISR_ENTER() \
     do {                 \
         hs_busy_on();    \
-        idle_woken = 1;  \
+        IDLE_WAKE();     \
     } while (0)
 
 void idle_init(void);
 static inline void idle_begin_pass(void) { idle_woken = 0; }
-/* Idle-mode sleep (UARTs and timers keep running) unless an ISR ran since
- * idle_begin_pass(). BUSY is low exactly while the CPU sleeps. */
+/* Idle-mode sleep (UARTs and timers keep running) until a waking ISR has run
+ * since idle_begin_pass(). BUSY is low exactly while the CPU sleeps. */
 void idle_sleep(void);
 
 #endif

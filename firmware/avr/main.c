@@ -20,19 +20,24 @@ typedef enum { BUS_IDLE, BUS_SENDING, BUS_AWAITING_REPLY } bus_state_t;
 static hs_bridge_t bridge;
 static bus_state_t bus_state;
 
-/* Feeds host bytes up to the end of a frame, so a complete frame reaches the
- * bus before more input is read. True when bytes were left for the next pass. */
+/* Feeds the received host bytes in place (both parts when the ring wraps),
+ * and stops after a delimiter, which may have completed a frame, so that
+ * frame reaches the bus before more input is read. True when it stopped there. */
 static bool pump_host_rx(void)
 {
     for (uint8_t n = uart_host_take_overruns(); n; n--)
         hs_bridge_note_overrun(&bridge);
-    uint8_t c;
-    while (uart_host_getc(&c)) {
-        hs_bridge_host_rx(&bridge, c);
-        if (c == HS_FRAME_DELIMITER)
+    for (;;) {
+        const uint8_t *bytes;
+        uint8_t n = uart_host_rx_peek(&bytes);
+        if (!n)
+            return false;
+        uint8_t k = hs_bridge_host_rx_buf(&bridge, bytes, n);
+        bool delimiter = bytes[k - 1u] == HS_FRAME_DELIMITER;
+        uart_host_rx_consume(k);
+        if (delimiter)
             return true;
     }
-    return false;
 }
 
 static void pump_bus(void)

@@ -33,10 +33,15 @@ static volatile uint16_t tx_reply_timeout_us;
 static volatile bool tx_sent;
 static uint8_t baud;
 
-/* The last byte is in UDR1: clear a stale TXC, then wait for the real one. */
-static inline void await_txc(void)
+/* The last byte: clear a stale TXC (the line may have idled within the
+ * packet), write the byte, then wait for its TXC. Clearing after the write
+ * would be as safe on the chip, where a byte lasts 10 bit times, but simavr
+ * ends a byte written late at its next TX pump tick, possibly cycles later,
+ * and that TXC would be cleared and lost (DE stuck on, the bus hung). */
+static inline void send_last(uint8_t c)
 {
     UCSR1A = (uint8_t)((1u << TXC1) | (1u << U2X1));
+    UDR1 = c;
     UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << TXCIE1));
 }
 
@@ -53,16 +58,18 @@ ISR(USART1_RX_vect)
 
 ISR(USART1_UDRE_vect)
 {
-    IDLE_ISR_ENTER();
+    IDLE_ISR_BUSY(); /* feeding the line needs no pass (parked: the main loop is filling) */
     uint8_t i = tx_pos;
     if (i == tx_ready) { /* caught up with the builder: wait for uart_bus_extend() */
         UCSR1B = UCSRB_IDLE;
         return;
     }
-    UDR1 = tx_bytes[i++];
+    uint8_t c = tx_bytes[i++];
     tx_pos = i;
     if (i == tx_len)
-        await_txc();
+        send_last(c);
+    else
+        UDR1 = c;
 }
 
 /* The last stop bit has left: release the driver, then time the reply or report. */
@@ -109,11 +116,13 @@ void uart_bus_send(const uint8_t *bytes, uint8_t len, uint8_t ready, bool expect
     tx_len = len;
     tx_ready = ready;
     tx_pos = 1;
-    UDR1 = bytes[0]; /* first byte without waiting for an interrupt: lowest latency */
-    if (len == 1)
-        await_txc();
-    else
+    /* first byte without waiting for an interrupt: lowest latency */
+    if (len == 1) {
+        send_last(bytes[0]);
+    } else {
+        UDR1 = bytes[0];
         UCSR1B = (uint8_t)(UCSRB_IDLE | (1u << UDRIE1));
+    }
 }
 
 void uart_bus_extend(uint8_t ready)

@@ -66,15 +66,21 @@ void uart_host_init(void)
     UCSR0B = (uint8_t)((1u << RXCIE0) | (1u << RXEN0) | (1u << TXEN0));
 }
 
-bool uart_host_getc(uint8_t *c)
+uint8_t uart_host_rx_peek(const uint8_t **bytes)
 {
     uint8_t tail = rx_tail;
-    if (tail == rx_head)
-        return false;
-    BARRIER();
-    *c = rx_buf[tail & (RX_SIZE - 1u)];
-    rx_tail = (uint8_t)(tail + 1u);
-    return true;
+    uint8_t n = (uint8_t)(rx_head - tail);
+    uint8_t at = tail & (RX_SIZE - 1u);
+    uint8_t to_end = (uint8_t)(RX_SIZE - at);
+    BARRIER(); /* the bytes after the index that published them */
+    *bytes = &rx_buf[at];
+    return n < to_end ? n : to_end;
+}
+
+void uart_host_rx_consume(uint8_t n)
+{
+    BARRIER(); /* done with the bytes before handing their slots back */
+    rx_tail = (uint8_t)(rx_tail + n);
 }
 
 uint8_t uart_host_take_overruns(void)

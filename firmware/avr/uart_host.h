@@ -8,7 +8,11 @@
 #include <stdint.h>
 
 void uart_host_init(void);
-bool uart_host_getc(uint8_t *c);
+/* Received bytes in place: *bytes points at the oldest; returns how many
+ * follow it contiguously (the ring may hold more past its end). */
+uint8_t uart_host_rx_peek(const uint8_t **bytes);
+/* Frees the n oldest received bytes (after uart_host_rx_peek). */
+void uart_host_rx_consume(uint8_t n);
 /* Receive overruns (ring full or hardware DOR) since the previous call. */
 uint8_t uart_host_take_overruns(void);
 /* Contiguous free space in the TX ring: *out points at it; returns its size. */

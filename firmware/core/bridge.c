@@ -131,7 +131,7 @@ bool hs_config_deserialize(hs_config_t *cfg, const uint8_t *buf, uint8_t len)
 
 /* ------------------------------------------------------------------ host TX */
 
-static void send(hs_bridge_t *b, uint8_t msg_id, const uint8_t *payload, uint8_t len)
+static void encode(hs_bridge_t *b, uint8_t msg_id, const uint8_t *payload, uint8_t len)
 {
     if (b->tx_head && HS_HOST_TX_SIZE - b->tx_tail < HS_FRAME_WIRE_LEN(len)) {
         memmove(b->tx, b->tx + b->tx_head, (size_t)(b->tx_tail - b->tx_head));
@@ -148,8 +148,25 @@ static void send(hs_bridge_t *b, uint8_t msg_id, const uint8_t *payload, uint8_t
     b->tx_seq++;
 }
 
-static bool tx_room(const hs_bridge_t *b, uint8_t payload_len)
+/* An ACK is encoded only when the next message goes out or the HAL asks for
+ * host bytes, so a command that starts the bus (HOLD) does so first. */
+static void flush_ack(hs_bridge_t *b)
 {
+    if (!b->ack_due)
+        return;
+    b->ack_due = false;
+    encode(b, HS_MSG_ACK, b->ack, sizeof b->ack);
+}
+
+static void send(hs_bridge_t *b, uint8_t msg_id, const uint8_t *payload, uint8_t len)
+{
+    flush_ack(b);
+    encode(b, msg_id, payload, len);
+}
+
+static bool tx_room(hs_bridge_t *b, uint8_t payload_len)
+{
+    flush_ack(b);
     return HS_HOST_TX_SIZE - (b->tx_tail - b->tx_head) >= HS_FRAME_WIRE_LEN(payload_len);
 }
 
@@ -163,8 +180,10 @@ static void send_msg(hs_bridge_t *b, uint8_t msg_id, const hs_msg_t *m)
 
 static void send_ack(hs_bridge_t *b, uint8_t seq, uint8_t msg_id)
 {
-    uint8_t p[2] = {seq, msg_id};
-    send(b, HS_MSG_ACK, p, sizeof p);
+    flush_ack(b);
+    b->ack[0] = seq;
+    b->ack[1] = msg_id;
+    b->ack_due = true;
 }
 
 static void send_nack(hs_bridge_t *b, uint8_t seq, uint8_t msg_id, uint8_t reason, uint8_t detail)
@@ -257,11 +276,18 @@ static bool update_waiting(const hs_bridge_t *b)
     return false;
 }
 
+/* One speed for every wheel: DRIVE, and the failsafe's and HOLD's stop. */
+static uint8_t all_wheels(hs_bridge_t *b, uint16_t speed)
+{
+    uint16_t *w = b->wheel_speed;
+    for (uint8_t i = b->cfg.n_wheels; i; i--)
+        *w++ = speed;
+    return (uint8_t)((1u << b->cfg.n_wheels) - 1u);
+}
+
 static void stop_wheels(hs_bridge_t *b)
 {
-    for (uint8_t i = 0; i < b->cfg.n_wheels; i++)
-        b->wheel_speed[i] = 0;
-    b->wheels_pending = (uint8_t)index_mask(b->cfg.n_wheels);
+    b->wheels_pending = all_wheels(b, 0);
     if (b->wheels_pending)
         enqueue(b, HS_MOTION_WHEELS);
 }
@@ -332,19 +358,24 @@ static int on_set_joints(hs_bridge_t *b, const hs_msg_set_joints_t *m, uint8_t *
     return 0;
 }
 
-static void set_wheels(hs_bridge_t *b, uint8_t mask, const uint16_t *speed, bool one_speed)
+static void queue_wheels(hs_bridge_t *b, uint8_t mask)
 {
-    uint8_t k = 0;
-    for (uint8_t i = 0; i < b->cfg.n_wheels; i++) {
-        if (!(mask & (1u << i)))
-            continue;
-        b->wheel_speed[i] = one_speed ? speed[0] : speed[k];
-        k++;
-    }
     if (mask && !update_waiting(b)) {
         b->wheels_pending |= mask;
         enqueue(b, HS_MOTION_WHEELS);
     }
+}
+
+static void set_wheels(hs_bridge_t *b, uint8_t mask, const uint16_t *speed)
+{
+    uint8_t k = 0, bit = 1;
+    for (uint8_t i = 0; i < b->cfg.n_wheels; i++, bit = (uint8_t)(bit << 1)) {
+        if (!(mask & bit))
+            continue;
+        b->wheel_speed[i] = speed[k];
+        k++;
+    }
+    queue_wheels(b, mask);
 }
 
 static int on_set_wheels(hs_bridge_t *b, const hs_msg_set_wheels_t *m, uint8_t *detail)
@@ -354,7 +385,7 @@ static int on_set_wheels(hs_bridge_t *b, const hs_msg_set_wheels_t *m, uint8_t *
         *detail = (uint8_t)bad;
         return HS_NACK_UNKNOWN_SERVO;
     }
-    set_wheels(b, m->mask, m->speed, false);
+    set_wheels(b, m->mask, m->speed);
     return 0;
 }
 
@@ -392,9 +423,10 @@ static int on_update(hs_bridge_t *b, const hs_msg_update_t *m, uint8_t *detail)
 
 /* The streamed message, straight from the frame: an UPDATE that matches the
  * servo table and whose values are in range (a u16 <= 2^k - 1 exactly when
- * its high byte is <= (2^k - 1) >> 8) is copied once. Anything else returns
+ * its high byte has no bit above (2^k - 1) >> 8) is taken. Anything else returns
  * false and goes through the generated decoder, which gives the exact NACK. */
-#if (HS_POSITION_MAX & 0xFF) != 0xFF || (HS_WHEEL_SPEED_MAX & 0xFF) != 0xFF
+#if (HS_POSITION_MAX & 0xFF) != 0xFF || (HS_WHEEL_SPEED_MAX & 0xFF) != 0xFF || \
+    ((HS_POSITION_MAX >> 8) & ((HS_POSITION_MAX >> 8) + 1)) || ((HS_WHEEL_SPEED_MAX >> 8) & ((HS_WHEEL_SPEED_MAX >> 8) + 1))
 #error "take_update checks limits by their high byte"
 #endif
 static bool take_update(hs_bridge_t *b, const uint8_t *p, uint8_t len)
@@ -403,21 +435,36 @@ static bool take_update(hs_bridge_t *b, const uint8_t *p, uint8_t len)
     if (len != 2u + 2u * (nj + nw) || p[0] != nj || p[1] != nw)
         return false;
     const uint8_t *v = p + 3; /* high byte of the first goal */
+    uint8_t high = 0;          /* OR of the high bytes: one test per group */
     for (uint8_t i = nj; i; i--, v += 2)
-        if (*v > (HS_POSITION_MAX >> 8))
-            return false;
+        high |= *v;
+    if (high & (uint8_t)~(HS_POSITION_MAX >> 8))
+        return false;
+    high = 0;
     for (uint8_t i = nw; i; i--, v += 2)
-        if (*v > (HS_WHEEL_SPEED_MAX >> 8))
-            return false;
-    v = p + 2;
-    uint16_t *g = b->goal;
-    for (uint8_t i = nj; i; i--, v += 2)
-        *g++ = get16(v);
-    g = b->wheel_speed;
-    for (uint8_t i = nw; i; i--, v += 2)
-        *g++ = get16(v);
+        high |= *v;
+    if (high & (uint8_t)~(HS_WHEEL_SPEED_MAX >> 8))
+        return false;
+    b->update_src = p + 2; /* copied by commit_update(), after the bus has started */
     queue_update(b);
     return true;
+}
+
+/* The values of an UPDATE taken by take_update() still sit in the frame
+ * buffer; they are copied before the next byte can overwrite it and before
+ * anything reads or changes the commanded values. */
+static void commit_update(hs_bridge_t *b)
+{
+    const uint8_t *v = b->update_src;
+    if (!v)
+        return;
+    b->update_src = 0;
+    uint16_t *g = b->goal;
+    for (uint8_t i = b->cfg.n_joints; i; i--, v += 2)
+        *g++ = get16(v);
+    g = b->wheel_speed;
+    for (uint8_t i = b->cfg.n_wheels; i; i--, v += 2)
+        *g++ = get16(v);
 }
 
 static int on_torque(hs_bridge_t *b, const hs_msg_torque_t *m, uint8_t *detail)
@@ -556,7 +603,7 @@ static void on_frame(hs_bridge_t *b)
         send_status(b);
         return;
     case HS_MSG_DRIVE:
-        set_wheels(b, (uint8_t)index_mask(b->cfg.n_wheels), &m.drive.speed, true);
+        queue_wheels(b, all_wheels(b, m.drive.speed));
         return;
     case HS_MSG_HOLD:
         stop_wheels(b);
@@ -580,15 +627,27 @@ static void on_frame(hs_bridge_t *b)
         send_ack(b, seq, id);
 }
 
+uint8_t hs_bridge_host_rx_buf(hs_bridge_t *b, const uint8_t *bytes, uint8_t n)
+{
+    bool good;
+    commit_update(b);
+    uint8_t k = hs_frame_rx_buf(&b->rx, bytes, n, &good);
+    if (good)
+        on_frame(b);
+    return k;
+}
+
 void hs_bridge_host_rx(hs_bridge_t *b, uint8_t byte)
 {
-    if (hs_frame_rx(&b->rx, byte))
-        on_frame(b);
+    hs_bridge_host_rx_buf(b, &byte, 1);
 }
 
 uint8_t hs_bridge_host_tx(hs_bridge_t *b, uint8_t *out, uint8_t max)
 {
+    flush_ack(b);
     uint8_t n = (uint8_t)(b->tx_tail - b->tx_head);
+    if (!n)
+        return 0; /* the common pass: nothing to send */
     if (n > max)
         n = max;
     memcpy(out, b->tx + b->tx_head, n);
@@ -605,6 +664,7 @@ void hs_bridge_note_overrun(hs_bridge_t *b)
 
 void hs_bridge_tick_ms(hs_bridge_t *b, uint16_t elapsed_ms)
 {
+    commit_update(b);
     if (hs_watchdog_tick(&b->watchdog, elapsed_ms)) {
         stop_wheels(b); /* joints keep their goal; torque is never touched */
         b->flags |= HS_STATUS_FAILSAFE;
@@ -647,50 +707,54 @@ static uint8_t servo_id(const hs_bridge_t *b, uint8_t index)
 #define SYNC_HEADER_LEN 7u
 #define FILL_CHUNK 40u /* bytes per hs_bridge_bus_fill() call: ~8 servos, well ahead of the line */
 
+static uint8_t popcount8(uint8_t x)
+{
+    x = (uint8_t)(x - ((x >> 1) & 0x55u));
+    x = (uint8_t)((x & 0x33u) + ((x >> 2) & 0x33u));
+    return (uint8_t)((x + (x >> 4)) & 0x0Fu);
+}
+
 static uint8_t popcount32(uint32_t m)
 {
-    uint8_t n = 0;
-    for (; m; m &= m - 1u)
-        n++;
-    return n;
+    return (uint8_t)(popcount8((uint8_t)m) + popcount8((uint8_t)(m >> 8)) + popcount8((uint8_t)(m >> 16)) +
+                     popcount8((uint8_t)(m >> 24)));
 }
 
 /* Selects the servos of one motion kind and writes the header; returns the
- * packet length, 0 when the kind has no servo waiting. */
+ * packet length, 0 when the kind has no servo waiting. The pending masks hold
+ * only servos of the table: they are checked on receipt and a CONFIG clears them. */
 static uint8_t begin_motion(hs_bridge_t *b, uint8_t kind)
 {
     const hs_config_t *c = &b->cfg;
-    uint8_t n = n_servos(c);
-    uint32_t mask;
-    uint8_t addr, len_data, first = 0;
+    uint32_t mask = 0;         /* bit k = servo index first + k; unused by UPDATE */
+    uint8_t addr = HS_DXL_ADDR_GOAL_POSITION, len_data = 4, first = 0, count;
     switch (kind) {
     case HS_MOTION_JOINTS:
-        mask = b->joints_pending & index_mask(c->n_joints);
-        addr = HS_DXL_ADDR_GOAL_POSITION;
+        mask = b->joints_pending;
         len_data = b->joints_with_speed ? 4 : 2;
         b->joints_pending = 0;
         b->joints_with_speed = false;
+        count = popcount32(mask);
         break;
     case HS_MOTION_WHEELS:
-        mask = (uint32_t)(b->wheels_pending & index_mask(c->n_wheels)) << c->n_joints;
+        mask = b->wheels_pending;
         addr = HS_DXL_ADDR_MOVING_SPEED;
         len_data = 2;
         first = c->n_joints;
         b->wheels_pending = 0;
+        count = popcount8((uint8_t)mask);
         break;
     case HS_MOTION_TORQUE:
-        mask = b->torque_pending & index_mask(n);
+        mask = b->torque_pending;
         addr = HS_DXL_ADDR_TORQUE_ENABLE;
         len_data = 1;
         b->torque_pending = 0;
+        count = popcount32(mask);
         break;
     default: /* HS_MOTION_UPDATE: every servo, goal and speed */
-        mask = 0xFFFFFFFFul; /* the fill stops at fill_end */
-        addr = HS_DXL_ADDR_GOAL_POSITION;
-        len_data = 4;
+        count = n_servos(c);
         break;
     }
-    uint8_t count = kind == HS_MOTION_UPDATE ? n : popcount32(mask);
     if (!count)
         return 0;
     /* at most 25 slices of 5 bytes: HS_BUS_TX_MAX holds the largest */
@@ -705,7 +769,7 @@ static uint8_t begin_motion(hs_bridge_t *b, uint8_t kind)
     p[6] = len_data;
     b->fill_kind = kind;
     b->fill_next = first;
-    b->fill_end = n;
+    b->fill_end = n_servos(c);
     b->fill_data_len = len_data;
     b->fill_mask = mask;
     b->fill_pos = SYNC_HEADER_LEN;
@@ -713,47 +777,76 @@ static uint8_t begin_motion(hs_bridge_t *b, uint8_t kind)
     return (uint8_t)(dxl_len + 4u);
 }
 
+/* The streamed UPDATE: every servo, L = 4, no selection to test. */
+static uint8_t fill_update(hs_bridge_t *b, uint8_t pos, uint8_t stop)
+{
+    commit_update(b);
+    const uint8_t nj = b->cfg.n_joints, end = b->fill_end;
+    uint8_t *out = b->bus_tx;
+    uint8_t sum = b->fill_sum;
+    uint8_t i = b->fill_next;
+    for (; i < end && pos < stop; i++) {
+        uint16_t g = WHEEL_GOAL_IGNORED, v;
+        if (i < nj) {
+            g = b->goal[i];
+            v = b->joint_speed[i];
+        } else {
+            v = b->wheel_speed[i - nj];
+        }
+        uint8_t id = b->cfg.ids[i], g0 = (uint8_t)g, g1 = (uint8_t)(g >> 8), v0 = (uint8_t)v, v1 = (uint8_t)(v >> 8);
+        out[pos] = id;
+        out[pos + 1] = g0;
+        out[pos + 2] = g1;
+        out[pos + 3] = v0;
+        out[pos + 4] = v1;
+        pos = (uint8_t)(pos + 5u);
+        sum = (uint8_t)(sum + id + g0 + g1 + v0 + v1);
+    }
+    b->fill_next = i;
+    b->fill_sum = sum;
+    return pos;
+}
+
 uint8_t hs_bridge_bus_fill(hs_bridge_t *b)
 {
     uint8_t pos = b->fill_pos;
     if (!b->fill_kind)
         return b->xfer_kind == HS_XFER_NONE ? 0 : b->xfer.len;
-    const uint8_t nj = b->cfg.n_joints;
-    const uint8_t kind = b->fill_kind, len_data = b->fill_data_len, end = b->fill_end;
-    uint8_t *out = b->bus_tx;
-    uint8_t sum = b->fill_sum;
-    uint8_t i = b->fill_next;
-    uint32_t m = b->fill_mask >> i;
+    const uint8_t kind = b->fill_kind, end = b->fill_end;
     const uint8_t stop = (uint8_t)(pos + FILL_CHUNK);
-    for (; i < end && pos < stop; i++, m >>= 1) {
-        if (!(m & 1u))
-            continue;
-        uint16_t v0, v1;
-        if (kind == HS_MOTION_TORQUE) {
-            v0 = (b->torque_on & ((uint32_t)1 << i)) ? 1u : 0u;
-            v1 = 0;
-        } else if (i < nj) {
-            v0 = b->goal[i];
-            v1 = b->joint_speed[i];
-        } else if (kind == HS_MOTION_WHEELS) {
-            v0 = b->wheel_speed[i - nj];
-            v1 = 0;
-        } else {
-            v0 = WHEEL_GOAL_IGNORED;
-            v1 = b->wheel_speed[i - nj];
+    uint8_t *out = b->bus_tx;
+    if (kind == HS_MOTION_UPDATE) {
+        pos = fill_update(b, pos, stop);
+    } else {
+        const uint8_t nj = b->cfg.n_joints, len_data = b->fill_data_len;
+        uint8_t sum = b->fill_sum;
+        uint8_t i = b->fill_next;
+        uint32_t m = b->fill_mask; /* bit 0 = servo i */
+        for (; i < end && pos < stop; i++, m >>= 1) {
+            if (!(m & 1u))
+                continue;
+            uint16_t v0, v1 = 0;
+            if (kind == HS_MOTION_TORQUE)
+                v0 = (b->torque_on & ((uint32_t)1 << i)) ? 1u : 0u;
+            else if (i < nj) {
+                v0 = b->goal[i];
+                v1 = b->joint_speed[i];
+            } else
+                v0 = b->wheel_speed[i - nj];
+            uint8_t d[5] = {b->cfg.ids[i], (uint8_t)v0, (uint8_t)(v0 >> 8), (uint8_t)v1, (uint8_t)(v1 >> 8)};
+            for (uint8_t k = 0; k <= len_data; k++) {
+                out[pos++] = d[k];
+                sum = (uint8_t)(sum + d[k]);
+            }
         }
-        uint8_t d[5] = {b->cfg.ids[i], (uint8_t)v0, (uint8_t)(v0 >> 8), (uint8_t)v1, (uint8_t)(v1 >> 8)};
-        for (uint8_t k = 0; k <= len_data; k++) {
-            out[pos++] = d[k];
-            sum = (uint8_t)(sum + d[k]);
-        }
+        b->fill_next = i;
+        b->fill_mask = m;
+        b->fill_sum = sum;
     }
-    if (i >= end) {
-        out[pos++] = (uint8_t)~sum;
+    if (b->fill_next >= end) {
+        out[pos++] = (uint8_t)~b->fill_sum;
         b->fill_kind = 0;
     }
-    b->fill_next = i;
-    b->fill_sum = sum;
     b->fill_pos = pos;
     return pos;
 }
@@ -789,13 +882,16 @@ static const hs_bus_xfer_t *start_read(hs_bridge_t *b, uint8_t index)
     return start(b, HS_XFER_READ, b->bus_tx, len, b->cfg.bus_baud, HS_DXL_OVERHEAD + TELEMETRY_LEN);
 }
 
-const hs_bus_xfer_t *hs_bridge_bus_begin(hs_bridge_t *b, uint8_t *ready)
+/* Kept out of line so the common calls stay cheap: the idle pass and a motion
+ * packet should not pay for the register frame the read path needs. */
+#if defined(__GNUC__)
+#define COLD __attribute__((noinline))
+#else
+#define COLD
+#endif
+
+static const hs_bus_xfer_t *begin_queued(hs_bridge_t *b, uint8_t *ready)
 {
-    if (b->xfer_kind != HS_XFER_NONE)
-        return 0;
-    /* the idle pass: nothing queued costs a handful of loads */
-    if (!b->n_order && !b->pt_pending && !b->read_pending && !b->telem_due)
-        return 0;
     while (b->n_order) {
         uint8_t kind = b->order[0];
         b->n_order--;
@@ -804,9 +900,20 @@ const hs_bus_xfer_t *hs_bridge_bus_begin(hs_bridge_t *b, uint8_t *ready)
         uint8_t len = begin_motion(b, kind);
         if (len) {
             *ready = SYNC_HEADER_LEN;
-            return start(b, HS_XFER_MOTION, b->bus_tx, len, b->cfg.bus_baud, 0);
+            b->xfer_kind = HS_XFER_MOTION;
+            b->xfer.bytes = b->bus_tx;
+            b->xfer.len = len;
+            b->xfer.baud = b->cfg.bus_baud;
+            b->xfer.expect_reply = false;
+            b->xfer.reply_timeout_us = 0;
+            return &b->xfer;
         }
     }
+    return 0;
+}
+
+static COLD const hs_bus_xfer_t *begin_request(hs_bridge_t *b, uint8_t *ready)
+{
     const hs_bus_xfer_t *x = 0;
     uint8_t n = n_servos(&b->cfg);
     if (b->pt_pending && tx_room(b, HS_MAX_LEN_PASSTHROUGH_REPLY)) {
@@ -827,6 +934,20 @@ const hs_bus_xfer_t *hs_bridge_bus_begin(hs_bridge_t *b, uint8_t *ready)
     if (x)
         *ready = x->len;
     return x;
+}
+
+const hs_bus_xfer_t *hs_bridge_bus_begin(hs_bridge_t *b, uint8_t *ready)
+{
+    if (b->xfer_kind != HS_XFER_NONE)
+        return 0;
+    if (b->n_order) {
+        const hs_bus_xfer_t *x = begin_queued(b, ready);
+        if (x)
+            return x;
+    }
+    if (!b->pt_pending && !b->read_pending && !b->telem_due)
+        return 0; /* the idle pass: a handful of loads */
+    return begin_request(b, ready);
 }
 
 const hs_bus_xfer_t *hs_bridge_bus_next(hs_bridge_t *b)

@@ -5,6 +5,7 @@
  * cffi-allocated struct in tests) and drives it from a main loop:
  *
  *   host UART RX byte   -> hs_bridge_host_rx(b, byte)
+ *                          (or bytes in bulk: hs_bridge_host_rx_buf, cheaper per byte)
  *   1 ms timer          -> hs_bridge_tick_ms(b, 1)
  *   host UART TX room   <- hs_bridge_host_tx(b, buf, room)
  *   bus idle            -> x = hs_bridge_bus_next(b); send x->bytes at x->baud
@@ -47,6 +48,9 @@ bool hs_config_deserialize(hs_config_t *cfg, const uint8_t *buf, uint8_t len);
 void hs_bridge_init(hs_bridge_t *b, const hs_config_t *cfg, uint8_t reset_cause, bool config_defaulted);
 
 void hs_bridge_host_rx(hs_bridge_t *b, uint8_t byte);
+/* Takes up to n host bytes and stops after one that completed a good frame,
+ * so the HAL can start the bus before it feeds more. Returns the count taken. */
+uint8_t hs_bridge_host_rx_buf(hs_bridge_t *b, const uint8_t *bytes, uint8_t n);
 /* Copies up to max pending encoded host bytes into out; returns the count. */
 uint8_t hs_bridge_host_tx(hs_bridge_t *b, uint8_t *out, uint8_t max);
 /* A host-RX overrun seen by the HAL (ring full, DOR): counted in STATUS.overruns. */

@@ -68,6 +68,7 @@ typedef struct {
     uint8_t fill_pos;          /* bytes of bus_tx built so far */
     uint8_t fill_sum;          /* running checksum sum, id byte onwards */
     uint32_t fill_mask;        /* selected servos, bit i = index i */
+    const uint8_t *update_src; /* an UPDATE's values still in the frame buffer, or NULL */
     uint8_t flags;             /* HS_STATUS_* */
     uint8_t xfer_index;        /* servo index of a READ */
 
@@ -80,6 +81,8 @@ typedef struct {
     uint8_t tx_tail;
     uint8_t tx_seq;
     uint8_t tx[HS_HOST_TX_SIZE];
+    bool ack_due;              /* ACK ack[] (seq, msg_id) not yet encoded */
+    uint8_t ack[2];
 
     /* Latest commanded values; motion packets are built from them when the bus
      * is free, so a waiting packet always carries the newest command. */

@@ -44,29 +44,3 @@ uint8_t hs_cobs_enc_end(hs_cobs_enc_t *e)
     e->out[e->code_pos] = (uint8_t)(e->pos - e->code_pos);
     return e->pos;
 }
-
-void hs_cobs_dec_reset(hs_cobs_dec_t *d)
-{
-    d->left = 0;
-    d->zero = false;
-}
-
-uint8_t hs_cobs_dec_put(hs_cobs_dec_t *d, uint8_t byte, uint8_t out[2])
-{
-    uint8_t n = 0;
-    if (d->left) {
-        out[n++] = byte;
-        d->left--;
-        return n;
-    }
-    if (d->zero)
-        out[n++] = 0x00;
-    d->left = (uint8_t)(byte - 1u);
-    d->zero = byte != 0xFF;
-    return n;
-}
-
-bool hs_cobs_dec_complete(const hs_cobs_dec_t *d)
-{
-    return d->left == 0;
-}

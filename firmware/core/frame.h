@@ -7,18 +7,20 @@
  * bytes rather than the decoded ones because a damaged COBS code byte moves
  * zeros around and can defeat a CRC over the result.
  *
- * The decoder takes one byte at a time. It holds the last three bytes back
- * (they may be the trailer) and decodes the rest as it goes, so a frame costs
- * HS_MAX_RAW + 3 bytes of SRAM. Every 0x00 ends a frame, good or bad: damage
- * never spreads past the next delimiter and the frame after it is accepted.
- * Empty frames (0x00 0x00, as the lead delimiter makes) are idle fill. */
+ * The decoder works in place: each body byte after the first is stored where
+ * it arrives, a COBS code byte replaced by the 0x00 it stands for, so raw[]
+ * holds the decoded frame. The CRC runs over every byte, and the value from before the newest
+ * three is kept, since those may be the trailer. A frame costs HS_MAX_BODY - 1
+ * bytes of SRAM and about 40 cycles a byte on the AVR, with little left for
+ * the delimiter. Every 0x00 ends a frame, good or bad: damage never spreads
+ * past the next delimiter and the frame after it is accepted. Empty frames
+ * (0x00 0x00, as the lead delimiter makes) are idle fill. */
 #ifndef HS_FRAME_H
 #define HS_FRAME_H
 
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "cobs.h"
 #include "hs_proto.h"
 
 /* Wire bytes of a frame with n payload bytes, both delimiters included (n + 2 < 254). */
@@ -35,23 +37,27 @@ typedef struct {
 
 typedef struct {
     /* scalars before raw[]: on the AVR they stay within one ldd/std offset */
-    uint8_t len;       /* decoded bytes so far */
-    uint8_t frame_len; /* raw length of the last good frame */
-    uint8_t body;      /* bytes since the last delimiter, up to HS_MAX_BODY */
-    uint8_t hold[HS_FRAME_TRAILER_LEN]; /* the newest bytes: maybe the trailer */
-    uint16_t crc;      /* over the body bytes that left hold[] */
+    uint8_t pos;       /* body bytes since the last delimiter, up to HS_MAX_BODY */
+    uint8_t next_code; /* position of the next COBS code byte */
+    uint8_t last_code; /* position of the newest code byte */
+    uint8_t frame_len; /* decoded length of the last good frame */
+    uint16_t crc;      /* over every body byte */
+    uint16_t crc3;     /* before the newest three bytes: over the COBS part if they are the trailer */
+    uint16_t crc2, crc1;
     uint8_t next_seq;
     uint8_t gap;       /* seq numbers skipped before the last good frame */
     bool synced;       /* a good frame has been seen, so next_seq means something */
     bool overlong;
-    hs_cobs_dec_t cobs;
     hs_frame_counters_t count;
-    uint8_t raw[HS_MAX_RAW];
+    uint8_t raw[HS_MAX_BODY - 1]; /* body byte i + 1 at raw[i]: the decoded frame, then T1 T2 */
 } hs_frame_decoder_t;
 
 void hs_frame_decoder_init(hs_frame_decoder_t *d);
-/* True when byte completed a good frame; read it with the accessors below
- * before the next call. */
+/* Feeds up to n bytes and stops after one that completed a good frame (*good
+ * set; read the frame with the accessors below before feeding more).
+ * Returns how many bytes were taken. */
+uint8_t hs_frame_rx_buf(hs_frame_decoder_t *d, const uint8_t *bytes, uint8_t n, bool *good);
+/* One byte: true when it completed a good frame. */
 bool hs_frame_rx(hs_frame_decoder_t *d, uint8_t byte);
 
 /* The frame just accepted starts a new sequence (a HELLO from a restarted
