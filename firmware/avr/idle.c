@@ -4,10 +4,12 @@
 #include <avr/sleep.h>
 
 volatile uint8_t idle_woken;
+volatile uint8_t idle_event;
 
 void idle_init(void)
 {
     set_sleep_mode(SLEEP_MODE_IDLE);
+    idle_event = 1; /* the first pass is a full one */
 }
 
 void idle_sleep(void)

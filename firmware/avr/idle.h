@@ -1,8 +1,10 @@
 /* Sleeping when there is nothing to do, without missing a wake-up.
  * Every ISR starts with IDLE_ISR_ENTER(), which raises the BUSY pin and notes
- * that the main loop has something to do, or with IDLE_ISR_BUSY() when it
- * leaves the loop nothing (a byte moved between a ring and a UART): then the
- * CPU goes back to sleep without a pass. The main loop calls
+ * that the main loop has something to do, with IDLE_ISR_HOST_RX() when that
+ * is only a host byte to decode (the loop then feeds the decoder and skips
+ * the rest of its pass), or with IDLE_ISR_BUSY() when it leaves the loop
+ * nothing (a byte moved between a ring and a UART): then the CPU goes back to
+ * sleep without a pass. The main loop calls
  * idle_begin_pass() before it polls its sources and idle_sleep() after: if a
  * waking ISR ran in between, the loop goes round again instead of sleeping
  * on an unhandled event. */
@@ -14,13 +16,21 @@
 #include "pins.h"
 
 extern volatile uint8_t idle_woken;
+/* Set by every waking ISR but the host receiver: the loop owes a full pass
+ * (bus, tick, host TX), and stops feeding host bytes to make it. */
+extern volatile uint8_t idle_event;
 
 #define IDLE_ISR_BUSY() hs_busy_on()
-#define IDLE_WAKE() (idle_woken = 1)
-#define IDLE_ISR_ENTER() \
-    do {                 \
-        hs_busy_on();    \
-        IDLE_WAKE();     \
+#define IDLE_ISR_HOST_RX() \
+    do {                   \
+        hs_busy_on();      \
+        idle_woken = 1;    \
+    } while (0)
+#define IDLE_ISR_ENTER()  \
+    do {                  \
+        hs_busy_on();     \
+        idle_woken = 1;   \
+        idle_event = 1;   \
     } while (0)
 
 void idle_init(void);

@@ -22,7 +22,10 @@ static bus_state_t bus_state;
 
 /* Feeds the received host bytes in place (both parts when the ring wraps),
  * and stops after a delimiter, which may have completed a frame, so that
- * frame reaches the bus before more input is read. True when it stopped there. */
+ * frame reaches the bus before more input is read. True when it stopped there.
+ * It also stops when another source wants the loop (idle_event): a host line
+ * about as fast as the decoder would otherwise keep it here, the bus idle
+ * (gaps of a whole frame) and the hardware watchdog unfed. */
 static bool pump_host_rx(void)
 {
     for (uint8_t n = uart_host_take_overruns(); n; n--)
@@ -30,7 +33,7 @@ static bool pump_host_rx(void)
     for (;;) {
         const uint8_t *bytes;
         uint8_t n = uart_host_rx_peek(&bytes);
-        if (!n)
+        if (!n || idle_event)
             return false;
         uint8_t k = hs_bridge_host_rx_buf(&bridge, bytes, n);
         bool delimiter = bytes[k - 1u] == HS_FRAME_DELIMITER;
@@ -116,16 +119,21 @@ int main(void)
     idle_init();
     sei();
 
+    /* A wake for host bytes alone only feeds the decoder; a delimiter or any
+     * other interrupt (bus, timers, host TX) earns the full pass. */
     for (;;) {
         idle_begin_pass();
         wdt_reset();
         bool more = pump_host_rx();
-        pump_bus();
-        uint8_t ms = tick_take_ms();
-        if (ms)
-            hs_bridge_tick_ms(&bridge, ms);
-        pump_host_tx();
-        pump_config();
+        if (more || idle_event) {
+            idle_event = 0; /* before polling: a later event comes round again */
+            pump_bus();
+            uint8_t ms = tick_take_ms();
+            if (ms)
+                hs_bridge_tick_ms(&bridge, ms);
+            pump_host_tx();
+            pump_config();
+        }
         if (!more)
             idle_sleep();
     }

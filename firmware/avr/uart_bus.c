@@ -56,20 +56,69 @@ ISR(USART1_RX_vect)
     rx_head = (uint8_t)(head + 1u);
 }
 
-ISR(USART1_UDRE_vect)
+/* USART1_UDRE_vect, one interrupt per bus byte (about 90 000 a second at
+ * 1 Mbps): the largest single load on the CPU, so it is written out, about 60
+ * cycles where the compiler's version saved nine registers and RAMPZ. A naked
+ * C ISR would defeat -fstack-usage, so the handler is emitted into its own
+ * section from this asm statement, which is never executed (make size counts
+ * its pushes from the disassembly). The same steps in C:
+ *     BUSY on; i = tx_pos;
+ *     if (i == tx_ready) { UCSR1B = UCSRB_IDLE; return; }  // parked
+ *     c = tx_bytes[i++]; tx_pos = i;
+ *     if (i == tx_len) send_last(c); else UDR1 = c;
+ * Feeding the line needs no main-loop pass, so it does not wake the loop. */
+__attribute__((used)) static void udre_isr_text(void)
 {
-    IDLE_ISR_BUSY(); /* feeding the line needs no pass (parked: the main loop is filling) */
-    uint8_t i = tx_pos;
-    if (i == tx_ready) { /* caught up with the builder: wait for uart_bus_extend() */
-        UCSR1B = UCSRB_IDLE;
-        return;
-    }
-    uint8_t c = tx_bytes[i++];
-    tx_pos = i;
-    if (i == tx_len)
-        send_last(c);
-    else
-        UDR1 = c;
+    __asm__ __volatile__(
+        ".pushsection .text.__vector_31,\"ax\",@progbits\n\t"
+        ".global __vector_31\n"
+        "__vector_31:\n\t"
+        "sbi %[busy_io], %[busy_bit]\n\t"
+        "push r24\n\t"
+        "in r24, __SREG__\n\t"
+        "push r24\n\t"
+        "push r25\n\t"
+        "push r30\n\t"
+        "push r31\n\t"
+        "lds r24, %[pos]\n\t"
+        "lds r25, %[ready]\n\t"
+        "cp r24, r25\n\t"
+        "breq 2f\n\t"
+        "lds r30, %[bytes]\n\t"
+        "lds r31, %[bytes]+1\n\t"
+        "add r30, r24\n\t"
+        "brcc 1f\n\t"
+        "inc r31\n"
+        "1:\tld r25, Z\n\t"
+        "inc r24\n\t"
+        "sts %[pos], r24\n\t"
+        "lds r30, %[len]\n\t"
+        "cp r24, r30\n\t"
+        "breq 3f\n\t"
+        "sts %[udr], r25\n\t"
+        "rjmp 4f\n"
+        "2:\tldi r24, %[idle]\n\t"
+        "sts %[ucsrb], r24\n\t"
+        "rjmp 4f\n"
+        "3:\tldi r24, %[txc_u2x]\n\t" /* send_last() */
+        "sts %[ucsra], r24\n\t"
+        "sts %[udr], r25\n\t"
+        "ldi r24, %[idle_txcie]\n\t"
+        "sts %[ucsrb], r24\n"
+        "4:\tpop r31\n\t"
+        "pop r30\n\t"
+        "pop r25\n\t"
+        "pop r24\n\t"
+        "out __SREG__, r24\n\t"
+        "pop r24\n\t"
+        "reti\n\t"
+        ".popsection"
+        :
+        : [busy_io] "I"(_SFR_IO_ADDR(HS_BUSY_PORT)), [busy_bit] "I"(HS_BUSY_BIT),
+          [pos] "i"(&tx_pos), [ready] "i"(&tx_ready), [len] "i"(&tx_len), [bytes] "i"(&tx_bytes),
+          [udr] "n"(_SFR_MEM_ADDR(UDR1)), [ucsra] "n"(_SFR_MEM_ADDR(UCSR1A)),
+          [ucsrb] "n"(_SFR_MEM_ADDR(UCSR1B)), [idle] "M"(UCSRB_IDLE),
+          [txc_u2x] "M"((1u << TXC1) | (1u << U2X1)), [idle_txcie] "M"(UCSRB_IDLE | (1u << TXCIE1)));
 }
 
 /* The last stop bit has left: release the driver, then time the reply or report. */

@@ -30,7 +30,7 @@ static volatile uint8_t tx_head, tx_tail;
 
 ISR(USART0_RX_vect)
 {
-    IDLE_ISR_ENTER();
+    IDLE_ISR_HOST_RX();
     uint8_t status = UCSR0A; /* error flags belong to the byte in UDR0: read first */
     uint8_t c = UDR0;
     uint8_t head = rx_head;
