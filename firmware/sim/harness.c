@@ -10,6 +10,8 @@
 #include <simavr/avr_uart.h>
 #include <simavr/sim_avr.h>
 #include <simavr/sim_elf.h>
+#include <simavr/sim_interrupts.h>
+#include <simavr/sim_regbit.h>
 
 #define EV_CAP 65536u
 #define EV_SLACK 256u /* stop with HS_STOP_FULL this close to full */
@@ -63,6 +65,8 @@ struct hs_sim {
     pin_t pins[MAX_PINS];
     int n_pins;
     uint32_t resets;
+    avr_uart_t *bus_uart;
+    avr_cycle_timer_t tx_pump; /* simavr's static avr_uart_txc_raise */
     int need_rearm, dead;
     void (*core_reset)(avr_t *);
     char error[320];
@@ -87,18 +91,21 @@ static uint64_t sim_now(hs_sim_t *s)
     return s->base + raw;
 }
 
-static void record(hs_sim_t *s, uint8_t kind, uint16_t value, uint32_t aux)
+static hs_sim_event_t *record(hs_sim_t *s, uint8_t kind, uint16_t value, uint32_t aux)
 {
+    static hs_sim_event_t lost;
     if (s->ev_count == EV_CAP) /* cannot happen while run() honours EV_SLACK */
-        return;
+        return &lost;
     hs_sim_event_t *e = &s->ev[(s->ev_head + s->ev_count) % EV_CAP];
     e->cycle = sim_now(s);
+    e->start = e->until = 0;
     e->kind = kind;
     e->value = value;
     e->aux = aux;
     s->ev_count++;
     if (s->stop_mask & (1u << kind))
         s->stop_hit = 1;
+    return e;
 }
 
 double hs_sim_uart_bps(const hs_sim_t *s, int uart)
@@ -122,11 +129,75 @@ static void on_host_tx(avr_irq_t *irq, uint32_t value, void *param)
     record(s, HS_EV_HOST_TX, value & 0xFF, (uint32_t)hs_sim_uart_bps(s, 0));
 }
 
+/* The next tick of simavr's TX pump (raw cycle), if it is running. */
+static int tx_pump_next(const hs_sim_t *s, avr_cycle_count_t *when)
+{
+    for (avr_cycle_timer_slot_p t = s->avr->cycle_timers.timer; t; t = t->next)
+        if (t->timer == s->tx_pump && t->param == s->bus_uart) {
+            *when = t->when;
+            return 1;
+        }
+    return 0;
+}
+
+/* Called from simavr's UDR1 write before it queues the byte (tx_cnt++) and, if
+ * its pump is idle, starts the pump one byte-time on. Each pump tick retires
+ * one queued byte, so this byte ends tx_cnt ticks after the next one. */
 static void on_bus_tx(avr_irq_t *irq, uint32_t value, void *param)
 {
     hs_sim_t *s = param;
     (void)irq;
-    record(s, HS_EV_BUS_TX, value & 0xFF, (uint32_t)hs_sim_uart_bps(s, 1));
+    avr_uart_t *u = s->bus_uart;
+    hs_sim_event_t *e = record(s, HS_EV_BUS_TX, value & 0xFF, (uint32_t)hs_sim_uart_bps(s, 1));
+    uint64_t base = e->cycle - s->avr->cycle;
+    avr_cycle_count_t tick;
+    uint64_t next = tx_pump_next(s, &tick) ? base + tick : e->cycle + u->cycles_per_byte;
+    e->until = next + (uint64_t)u->tx_cnt * u->cycles_per_byte;
+    e->start = u->tx_cnt ? e->until - u->cycles_per_byte : e->cycle;
+}
+
+static void on_bus_txc(avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    if (value) /* simavr skips the notification while the TXC vector is still pending */
+        record(param, HS_EV_BUS_TXC, 0, 0);
+}
+
+static avr_uart_t *find_uart(avr_t *avr, char name)
+{
+    for (avr_io_t *io = avr->io_port; io; io = io->next)
+        if (io->kind && strcmp(io->kind, "uart") == 0 && ((avr_uart_t *)io)->name == name)
+            return (avr_uart_t *)io;
+    return NULL;
+}
+
+/* simavr's TX pump callback is static: learn its address from the cycle timer
+ * that a UDR write through simavr's own handler starts, before the firmware
+ * runs, then undo that write (queue, pump, UDRE flag) as its reset would. */
+static avr_cycle_timer_t learn_tx_pump(avr_t *avr, avr_uart_t *u)
+{
+    avr_cycle_timer_t before[MAX_CYCLE_TIMERS], found = NULL;
+    int n = 0;
+    for (avr_cycle_timer_slot_p t = avr->cycle_timers.timer; t; t = t->next)
+        if (t->param == u && n < MAX_CYCLE_TIMERS)
+            before[n++] = t->timer;
+    unsigned io = AVR_DATA_TO_IO(u->r_udr);
+    uint8_t ucsrb = avr->data[u->r_ucsrb];
+    avr_regbit_set(avr, u->txen);
+    avr->io[io].w.c(avr, u->r_udr, 0, avr->io[io].w.param);
+    avr->data[u->r_ucsrb] = ucsrb;
+    for (avr_cycle_timer_slot_p t = avr->cycle_timers.timer; t && !found; t = t->next) {
+        int old = 0;
+        for (int i = 0; i < n; i++)
+            old |= before[i] == t->timer;
+        if (t->param == u && !old)
+            found = t->timer;
+    }
+    if (found)
+        avr_cycle_timer_cancel(avr, found, u);
+    u->tx_cnt = 0;
+    avr_regbit_set(avr, u->udrc.raised);
+    return found;
 }
 
 static void on_pin(avr_irq_t *irq, uint32_t value, void *param)
@@ -294,8 +365,20 @@ hs_sim_t *hs_sim_new(const char *elf_path, uint32_t freq_hz, char *err, int err_
     s->avr->sleep = no_sleep;
     s->avr->log = LOG_NONE;
     clear_uart_flags(s->avr);
+    s->bus_uart = find_uart(s->avr, '1');
+    s->tx_pump = s->bus_uart && s->bus_uart->r_udr && s->avr->io[AVR_DATA_TO_IO(s->bus_uart->r_udr)].w.c
+                     ? learn_tx_pump(s->avr, s->bus_uart)
+                     : NULL;
+    if (!s->tx_pump) {
+        snprintf(err, (size_t)err_len, "cannot find simavr's UART1 transmitter");
+        avr_terminate(s->avr);
+        free(s->avr);
+        free(s);
+        return NULL;
+    }
 
     avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_host_tx, s);
+    avr_irq_register_notify(s->bus_uart->txc.irq + AVR_INT_IRQ_PENDING, on_bus_txc, s);
     avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('1'), UART_IRQ_OUTPUT), on_bus_tx, s);
     for (int u = 0; u < 2; u++) {
         s->inj[u].s = s;

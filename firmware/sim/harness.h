@@ -20,11 +20,18 @@ enum {
     HS_EV_BUS_TX = 2,  /* firmware wrote UDR1: value = byte, aux = UART1 bps */
     HS_EV_PIN = 3,     /* watched pin changed: value = level, aux = pin tag */
     HS_EV_RESET = 4,   /* the core was reset (watchdog) */
-    HS_EV_BUS_RX = 5   /* a byte was delivered to UART1 RX: value = byte, aux = flags */
+    HS_EV_BUS_RX = 5,  /* a byte was delivered to UART1 RX: value = byte, aux = flags */
+    HS_EV_BUS_TXC = 6  /* simavr raised UART1's TXC flag (its TX pump retired the last byte) */
 };
 
+/* For HS_EV_BUS_TX, start..until is the byte on simavr's wire, read from simavr's
+ * own transmitter state at the write: it starts at the write, or when the byte
+ * ahead of it retires, and ends at the TX pump tick that retires it, where simavr
+ * raises UDRE and TXC (not a fixed byte-time after the write: the pump keeps
+ * its phase across idle ticks). Other kinds leave them 0. */
 typedef struct {
     uint64_t cycle;
+    uint64_t start, until;
     uint32_t aux;
     uint16_t value;
     uint8_t kind;

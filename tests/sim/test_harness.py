@@ -1,4 +1,7 @@
 """The simavr harness on the relay fixture firmware (UART0 -> UART1 with DE on PE2)."""
+import subprocess
+from pathlib import Path
+
 import pytest
 
 from helisnake.sim import servo as sv
@@ -38,6 +41,41 @@ def test_host_bytes_reach_the_bus_inside_de(board):
     # host bytes are paced at the host line rate: 11 bit-times apart, so never faster
     mean_gap = (sent[-1].cycle - sent[0].cycle) / (len(sent) - 1)
     assert mean_gap >= board.byte_cycles(115200) - 8
+
+
+def test_bus_bytes_end_where_simavr_raises_txc(board):
+    for sid in (1, 2, 1):
+        board.host_write(instruction_packet(sid, sv.READ, bytes([sv.PRESENT_POSITION, 2])))
+        board.run_for(0.005)
+    falls = [c for c, lvl in board.de_edges if not lvl]
+    assert len(board.bus_txc) >= len(falls) >= 3
+    # simavr's own TXC raises land on the byte ends the board read from its pump,
+    # at the instruction boundary that reaches the tick
+    ends = [b.end for b in board.bus_tx]
+    assert all(any(0 <= c - e <= 4 for e in ends) for c in board.bus_txc)
+    for b in board.bus_tx:
+        assert b.cycle <= b.start <= b.end <= b.start + board.byte_cycles(b.bps)
+    # the relay releases on TXC: every fall comes after a TXC raise it follows
+    assert all(any(0 < f - c < 200 for c in board.bus_txc) for f in falls)
+
+
+def test_driver_released_on_udre_cuts_the_last_byte(tmp_path):
+    """The chip's UDRE comes a byte before TXC: a driver released there cuts the
+    last byte, the servo hears a broken packet and does not answer."""
+    elf = tmp_path / "de_on_udre.elf"
+    subprocess.run(
+        ["avr-gcc", "-mmcu=atmega128", "-DF_CPU=16000000UL", "-Os", "-std=c99", "-Wall", "-Wextra",
+         "-Werror", "-DSIMAVR_SECTION", "-I/usr/include/simavr/avr",
+         "-Wl,--undefined=_mmcu,--section-start=.mmcu=0x910000",
+         "-o", str(elf), str(Path(__file__).parent / "fixtures" / "de_on_udre.c")], check=True)
+    with SimavrBoard(elf, bus=VirtualBus([sv.dx117(1, baud=1)]), pins=PINS) as b:
+        b.run_for(0.01)
+        assert bytes(x.byte for x in b.bus_tx) == instruction_packet(1, sv.PING)
+        assert [x.heard for x in b.bus_tx] == [True] * 5 + [False]
+        (fall, _), = [e for e in b.de_edges if not e[1]]
+        last = b.bus_tx[-1]
+        assert last.start < fall < last.end
+        assert b.bus_rx == [] and b.bus.packets == []
 
 
 def test_servo_reply_comes_back_after_return_delay(board):

@@ -22,19 +22,18 @@ DEFAULT_ELF = ROOT / "firmware" / "build" / "helisnake.elf"
 PINS_H = ROOT / "firmware" / "avr" / "pins.h"
 F_CPU = 16_000_000
 BITS_PER_BYTE = 11          # simavr frames 8N1 as 11 bits (it counts a parity bit)
-# simavr's UART transmits on a pump that ticks every byte-time from the write that
-# started it: a byte ends (TXC/UDRE) at the first tick after its UDR write, so a
-# byte written late (its UDRE interrupt held up by another ISR) is shorter on
-# simavr's line than a real one. Bus bytes are timed on that pump (see
-# _pump_end), which is where simavr's TXC, and so the driver release, comes.
-# A byte counts as cut short only when the driver drops more than this many
-# bit-times before its end; releasing on UDRE instead of TXC drops it about a
-# whole byte early and is still caught.
-DE_SLACK_BITS = 4
+# Bus bytes are timed by simavr itself: the harness reads each byte's start and
+# end from simavr's transmitter (queue and TX pump) at its UDR1 write. The pump
+# keeps its phase (it goes on ticking while UDRIE is set, even with nothing
+# queued), so a byte written late ends at the next tick, maybe sooner than a
+# byte-time after the write; simavr raises TXC there, and a driver released by
+# the TXC interrupt is always after it. So a byte is heard iff the driver was on
+# from its start to its end, with no slack; releasing once the last byte is
+# written (the chip's UDRE) cuts that byte short.
 BAUD_TOLERANCE = 0.03
 FRAMING_ERROR = 0x8000
 
-EV_HOST_TX, EV_BUS_TX, EV_PIN, EV_RESET, EV_BUS_RX = 1, 2, 3, 4, 5
+EV_HOST_TX, EV_BUS_TX, EV_PIN, EV_RESET, EV_BUS_RX, EV_BUS_TXC = 1, 2, 3, 4, 5, 6
 STOP_LIMIT, STOP_EVENT, STOP_FULL, STOP_DONE, STOP_CRASHED = 0x01, 0x02, 0x04, 0x08, 0x10
 PIN_RECORD, PIN_STOP = 1, 2
 TAG_DE, TAG_BUSY = 0, 1
@@ -75,9 +74,9 @@ def read_pin_map(path: Path = PINS_H) -> PinMap:
 
 @dataclass(frozen=True)
 class BusByte:
-    """A byte the firmware wrote to UDR1, on the wire from `start` to `end` (simavr
-    starts it at the UDR write and raises TXC at `end`); `heard` is False when
-    the driver was off for any part of it."""
+    """A byte the firmware wrote to UDR1 at `cycle`, on simavr's wire from `start`
+    to `end` (the TX pump tick that retires it, where simavr raises UDRE/TXC);
+    `heard` is False when the driver was off for any part of it."""
     cycle: int
     start: int
     end: int
@@ -115,14 +114,13 @@ class SimavrBoard:
         self.bus_tx: list[BusByte] = []
         self.bus_rx: list[tuple[int, int]] = []          # (cycle, byte) delivered to UART1 RX
         self.de_edges: list[tuple[int, int]] = []        # (cycle, level)
+        self.bus_txc: list[int] = []                     # cycles simavr raised UART1's TXC
         self.host_tx: list[tuple[int, int]] = []         # (cycle, byte) the firmware sent the host
         self.resets: list[int] = []
         self.record_host_tx = False
         self._pending: list[BusByte] = []
         self._host_line_free = 0
         self._de = 0
-        self._pump = 0              # cycle at which the last bus byte ends on simavr's TX pump
-        self._pump_restart = True   # the driver rose since: a new packet restarts the pump
 
     # --- time -------------------------------------------------------------
     @property
@@ -235,16 +233,14 @@ class SimavrBoard:
                     if self.capture:
                         self.capture.host_out(cyc, e.value)
                 elif kind == EV_BUS_TX:
-                    bps = float(e.aux)
-                    end = self._pump_end(cyc, self.byte_cycles(bps))
-                    self._pending.append(BusByte(cyc, end - self.byte_cycles(bps), end, e.value, bps,
+                    self._pending.append(BusByte(cyc, int(e.start), int(e.until), e.value, float(e.aux),
                                                  bool(self._de)))
+                elif kind == EV_BUS_TXC:
+                    self.bus_txc.append(cyc)
                 elif kind == EV_PIN:
                     if e.aux == TAG_DE:
                         if not e.value:
                             self._release(cyc)
-                        else:
-                            self._pump_restart = True
                         self._de = e.value
                         self.de_edges.append((cyc, e.value))
                         if self.capture:
@@ -255,28 +251,12 @@ class SimavrBoard:
                     self.resets.append(cyc)
                     self._de = 0
                     self._pending.clear()
-                    self._pump_restart = True
                     if self.capture:
                         self.capture.note(cyc, "RESET (watchdog)")
             if n < 4096:
                 break
         if self._de:
             self._release(self.cycle, driver_still_on=True)
-
-    def _pump_end(self, write: int, cpb: int) -> int:
-        """When a byte written to UDR1 at `write` ends on simavr's TX pump. The
-        first byte of a packet (or one written a byte-time after the line went
-        idle, when the pump has stopped) starts the pump; a byte written while it
-        still ticks ends on its next tick."""
-        if self._pump_restart or write >= self._pump + cpb:
-            end = write + cpb
-        elif write < self._pump:        # queued behind the byte in the shift register
-            end = self._pump + cpb
-        else:
-            end = self._pump + cpb * ((write - self._pump) // cpb + 1)
-        self._pump_restart = False
-        self._pump = end
-        return end
 
     def _release(self, cycle: int, driver_still_on: bool = False) -> None:
         """Hand the bus the bytes finished by `cycle`; the driver is dropping there
@@ -286,8 +266,7 @@ class SimavrBoard:
             if driver_still_on and b.end > cycle:
                 keep.append(b)
                 continue
-            slack = int(self.frequency * DE_SLACK_BITS / b.bps)
-            driven, cut = b.heard, b.end - slack > cycle
+            driven, cut = b.heard, b.end > cycle
             b = BusByte(b.cycle, b.start, b.end, b.byte, b.bps, driven and not cut)
             self.bus_tx.append(b)
             if self.capture:
@@ -310,8 +289,10 @@ class SimavrBoard:
         if not run[-1].heard:
             replies = self.bus.receive(run[-1].byte, self.seconds(run[-1].start), run[-1].bps, corrupt=True)
         else:
-            f = self.frequency
-            replies = self.bus.receive_timed([(b.byte, b.start / f) for b in run], run[0].bps)
+            # the servos hear each stop bit where simavr ends the byte (the bus times
+            # a byte as a full byte-time: simavr's may be shorter, see BusByte)
+            f, cpb = self.frequency, self.byte_cycles(run[0].bps)
+            replies = self.bus.receive_timed([(b.byte, (b.end - cpb) / f) for b in run], run[0].bps)
         for r in replies:
             at = max(self.cycles(r.start), self.cycle + 1)
             if self._baud_ok(self.uart_bps(1), r.bps):
