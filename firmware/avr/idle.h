@@ -1,10 +1,10 @@
 /* Sleeping when there is nothing to do, without missing a wake-up.
  * Every ISR starts with IDLE_ISR_ENTER(), which raises the BUSY pin and notes
- * that the main loop has something to do, with IDLE_ISR_HOST_RX() when that
- * is only a host byte to decode (the loop then feeds the decoder and skips
- * the rest of its pass), or with IDLE_ISR_BUSY() when it leaves the loop
- * nothing (a byte moved between a ring and a UART): then the CPU goes back to
- * sleep without a pass. The main loop calls
+ * that the main loop has something to do, or with IDLE_ISR_BUSY() when it
+ * leaves the loop nothing (a byte moved between a ring and a UART): then the
+ * CPU goes back to sleep without a pass. The host receiver (written out in
+ * uart_host.c) raises BUSY and sets only idle_woken: a host byte, for which
+ * the loop feeds the decoder and skips the rest of its pass. The main loop calls
  * idle_begin_pass() before it polls its sources and idle_sleep() after: if a
  * waking ISR ran in between, the loop goes round again instead of sleeping
  * on an unhandled event. */
@@ -21,11 +21,6 @@ extern volatile uint8_t idle_woken;
 extern volatile uint8_t idle_event;
 
 #define IDLE_ISR_BUSY() hs_busy_on()
-#define IDLE_ISR_HOST_RX() \
-    do {                   \
-        hs_busy_on();      \
-        idle_woken = 1;    \
-    } while (0)
 #define IDLE_ISR_ENTER()  \
     do {                  \
         hs_busy_on();     \

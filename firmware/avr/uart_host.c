@@ -28,20 +28,67 @@ static uint8_t tx_buf[TX_SIZE];
 #define BARRIER() __asm__ __volatile__("" ::: "memory")
 static volatile uint8_t tx_head, tx_tail;
 
-ISR(USART0_RX_vect)
+/* USART0_RX_vect, one interrupt per host byte (up to 90 000 a second at
+ * 1 Mbps), written out like the bus UDRE handler (uart_bus.c says why it is an
+ * asm statement): about 60 cycles where the compiler's took 85. In C:
+ *     BUSY on; idle_woken = 1; status = UCSR0A; c = UDR0;  // flags first: they belong to c
+ *     if (status & (1 << DOR0)) rx_overruns++;
+ *     if (rx_head - rx_tail == RX_SIZE) { rx_overruns++; return; }
+ *     rx_buf[rx_head & (RX_SIZE - 1)] = c; rx_head++; */
+__attribute__((used)) static void rx_isr_text(void)
 {
-    IDLE_ISR_HOST_RX();
-    uint8_t status = UCSR0A; /* error flags belong to the byte in UDR0: read first */
-    uint8_t c = UDR0;
-    uint8_t head = rx_head;
-    if (status & (1u << DOR0))
-        rx_overruns++;
-    if ((uint8_t)(head - rx_tail) == RX_SIZE) {
-        rx_overruns++;
-        return;
-    }
-    rx_buf[head & (RX_SIZE - 1u)] = c;
-    rx_head = (uint8_t)(head + 1u);
+    __asm__ __volatile__(
+        ".pushsection .text.__vector_18,\"ax\",@progbits\n\t"
+        ".global __vector_18\n"
+        "__vector_18:\n\t"
+        "sbi %[busy_io], %[busy_bit]\n\t"
+        "push r24\n\t"
+        "in r24, __SREG__\n\t"
+        "push r24\n\t"
+        "push r25\n\t"
+        "push r30\n\t"
+        "push r31\n\t"
+        "ldi r24, 1\n\t"
+        "sts %[woken], r24\n\t"
+        "in r25, %[ucsra]\n\t"
+        "in r24, %[udr]\n\t"
+        "sbrc r25, %[dor]\n\t"
+        "rjmp 3f\n"
+        "1:\tlds r30, %[head]\n\t"
+        "lds r25, %[tail]\n\t"
+        "mov r31, r30\n\t"
+        "sub r31, r25\n\t"
+        "cpi r31, %[size]\n\t"
+        "breq 4f\n\t"
+        "mov r25, r30\n\t"
+        "andi r30, %[mask]\n\t"
+        "ldi r31, 0\n\t"
+        "subi r30, lo8(-(%[buf]))\n\t"
+        "sbci r31, hi8(-(%[buf]))\n\t"
+        "st Z, r24\n\t"
+        "inc r25\n\t"
+        "sts %[head], r25\n"
+        "2:\tpop r31\n\t"
+        "pop r30\n\t"
+        "pop r25\n\t"
+        "pop r24\n\t"
+        "out __SREG__, r24\n\t"
+        "pop r24\n\t"
+        "reti\n"
+        "3:\tlds r30, %[ovr]\n\t" /* hardware overrun: count it, keep the byte */
+        "inc r30\n\t"
+        "sts %[ovr], r30\n\t"
+        "rjmp 1b\n"
+        "4:\tlds r30, %[ovr]\n\t" /* ring full: count it, drop the byte */
+        "inc r30\n\t"
+        "sts %[ovr], r30\n\t"
+        "rjmp 2b\n\t"
+        ".popsection"
+        :
+        : [busy_io] "I"(_SFR_IO_ADDR(HS_BUSY_PORT)), [busy_bit] "I"(HS_BUSY_BIT), [woken] "i"(&idle_woken),
+          [ucsra] "I"(_SFR_IO_ADDR(UCSR0A)), [udr] "I"(_SFR_IO_ADDR(UDR0)), [dor] "I"(DOR0),
+          [head] "i"(&rx_head), [tail] "i"(&rx_tail), [ovr] "i"(&rx_overruns), [buf] "i"(rx_buf),
+          [size] "M"(RX_SIZE), [mask] "M"(RX_SIZE - 1u));
 }
 
 ISR(USART0_UDRE_vect)
