@@ -698,6 +698,14 @@ static uint8_t servo_id(const hs_bridge_t *b, uint8_t index)
     return b->cfg.ids[index];
 }
 
+/* Kept out of line so the common calls stay cheap: the idle pass and the
+ * UPDATE should not pay for the register frames of the selecting paths. */
+#if defined(__GNUC__)
+#define COLD __attribute__((noinline))
+#else
+#define COLD
+#endif
+
 /* Motion packets are SYNC_WRITEs built while they are sent: begin_motion()
  * writes the 7 header bytes and works out the length from the selection,
  * hs_bridge_bus_fill() appends servo slices with a running checksum, so the
@@ -720,10 +728,36 @@ static uint8_t popcount32(uint32_t m)
                      popcount8((uint8_t)(m >> 24)));
 }
 
+/* Writes a SYNC_WRITE header for count slices and readies the fill; returns
+ * the packet length. */
+static uint8_t put_sync_header(hs_bridge_t *b, uint8_t kind, uint8_t addr, uint8_t len_data, uint8_t count,
+                               uint8_t first, uint32_t mask)
+{
+    const hs_config_t *c = &b->cfg;
+    /* at most 25 slices of 5 bytes: HS_BUS_TX_MAX holds the largest */
+    uint8_t dxl_len = (uint8_t)(count * (len_data + 1u) + 4u);
+    uint8_t *p = b->bus_tx;
+    p[0] = 0xFF;
+    p[1] = 0xFF;
+    p[2] = HS_DXL_BROADCAST;
+    p[3] = dxl_len;
+    p[4] = HS_DXL_SYNC_WRITE;
+    p[5] = addr;
+    p[6] = len_data;
+    b->fill_kind = kind;
+    b->fill_next = first;
+    b->fill_end = n_servos(c);
+    b->fill_data_len = len_data;
+    b->fill_mask = mask;
+    b->fill_pos = SYNC_HEADER_LEN;
+    b->fill_sum = (uint8_t)(HS_DXL_BROADCAST + dxl_len + HS_DXL_SYNC_WRITE + addr + len_data);
+    return (uint8_t)(dxl_len + 4u);
+}
+
 /* Selects the servos of one motion kind and writes the header; returns the
  * packet length, 0 when the kind has no servo waiting. The pending masks hold
  * only servos of the table: they are checked on receipt and a CONFIG clears them. */
-static uint8_t begin_motion(hs_bridge_t *b, uint8_t kind)
+static COLD uint8_t begin_motion(hs_bridge_t *b, uint8_t kind)
 {
     const hs_config_t *c = &b->cfg;
     uint32_t mask = 0;         /* bit k = servo index first + k; unused by UPDATE */
@@ -757,24 +791,7 @@ static uint8_t begin_motion(hs_bridge_t *b, uint8_t kind)
     }
     if (!count)
         return 0;
-    /* at most 25 slices of 5 bytes: HS_BUS_TX_MAX holds the largest */
-    uint8_t dxl_len = (uint8_t)(count * (len_data + 1u) + 4u);
-    uint8_t *p = b->bus_tx;
-    p[0] = 0xFF;
-    p[1] = 0xFF;
-    p[2] = HS_DXL_BROADCAST;
-    p[3] = dxl_len;
-    p[4] = HS_DXL_SYNC_WRITE;
-    p[5] = addr;
-    p[6] = len_data;
-    b->fill_kind = kind;
-    b->fill_next = first;
-    b->fill_end = n_servos(c);
-    b->fill_data_len = len_data;
-    b->fill_mask = mask;
-    b->fill_pos = SYNC_HEADER_LEN;
-    b->fill_sum = (uint8_t)(HS_DXL_BROADCAST + dxl_len + HS_DXL_SYNC_WRITE + addr + len_data);
-    return (uint8_t)(dxl_len + 4u);
+    return put_sync_header(b, kind, addr, len_data, count, first, mask);
 }
 
 /* The streamed UPDATE: every servo, L = 4, no selection to test. */
@@ -882,15 +899,19 @@ static const hs_bus_xfer_t *start_read(hs_bridge_t *b, uint8_t index)
     return start(b, HS_XFER_READ, b->bus_tx, len, b->cfg.bus_baud, HS_DXL_OVERHEAD + TELEMETRY_LEN);
 }
 
-/* Kept out of line so the common calls stay cheap: the idle pass and a motion
- * packet should not pay for the register frame the read path needs. */
-#if defined(__GNUC__)
-#define COLD __attribute__((noinline))
-#else
-#define COLD
-#endif
+static const hs_bus_xfer_t *motion_xfer(hs_bridge_t *b, uint8_t len, uint8_t *ready)
+{
+    *ready = SYNC_HEADER_LEN;
+    b->xfer_kind = HS_XFER_MOTION;
+    b->xfer.bytes = b->bus_tx;
+    b->xfer.len = len;
+    b->xfer.baud = b->cfg.bus_baud;
+    b->xfer.expect_reply = false;
+    b->xfer.reply_timeout_us = 0;
+    return &b->xfer;
+}
 
-static const hs_bus_xfer_t *begin_queued(hs_bridge_t *b, uint8_t *ready)
+static COLD const hs_bus_xfer_t *begin_queued(hs_bridge_t *b, uint8_t *ready)
 {
     while (b->n_order) {
         uint8_t kind = b->order[0];
@@ -898,18 +919,19 @@ static const hs_bus_xfer_t *begin_queued(hs_bridge_t *b, uint8_t *ready)
         for (uint8_t i = 0; i < b->n_order; i++)
             b->order[i] = b->order[i + 1];
         uint8_t len = begin_motion(b, kind);
-        if (len) {
-            *ready = SYNC_HEADER_LEN;
-            b->xfer_kind = HS_XFER_MOTION;
-            b->xfer.bytes = b->bus_tx;
-            b->xfer.len = len;
-            b->xfer.baud = b->cfg.bus_baud;
-            b->xfer.expect_reply = false;
-            b->xfer.reply_timeout_us = 0;
-            return &b->xfer;
-        }
+        if (len)
+            return motion_xfer(b, len, ready);
     }
     return 0;
+}
+
+/* The streamed UPDATE alone in the queue, the latency path: every servo at
+ * goal and speed, nothing to select, so none of begin_queued()'s registers. */
+static const hs_bus_xfer_t *begin_update(hs_bridge_t *b, uint8_t *ready)
+{
+    b->n_order = 0;
+    uint8_t len = put_sync_header(b, HS_MOTION_UPDATE, HS_DXL_ADDR_GOAL_POSITION, 4, n_servos(&b->cfg), 0, 0);
+    return motion_xfer(b, len, ready);
 }
 
 static COLD const hs_bus_xfer_t *begin_request(hs_bridge_t *b, uint8_t *ready)
@@ -941,7 +963,9 @@ const hs_bus_xfer_t *hs_bridge_bus_begin(hs_bridge_t *b, uint8_t *ready)
     if (b->xfer_kind != HS_XFER_NONE)
         return 0;
     if (b->n_order) {
-        const hs_bus_xfer_t *x = begin_queued(b, ready);
+        /* an UPDATE is queued only with servos in the table */
+        const hs_bus_xfer_t *x = b->n_order == 1 && b->order[0] == HS_MOTION_UPDATE ? begin_update(b, ready)
+                                                                                     : begin_queued(b, ready);
         if (x)
             return x;
     }
