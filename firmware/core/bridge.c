@@ -5,6 +5,14 @@
 
 #include "crc16.h"
 
+/* Kept out of line so the common calls stay cheap: the idle pass, a run of
+ * host bytes and the UPDATE should not pay for the register frames of rarer paths. */
+#if defined(__GNUC__)
+#define COLD __attribute__((noinline))
+#else
+#define COLD
+#endif
+
 #define CONFIG_IMAGE_VERSION 1u
 #define TELEMETRY_ADDR HS_DXL_ADDR_PRESENT_POSITION
 #define TELEMETRY_LEN 8u
@@ -453,11 +461,9 @@ static bool take_update(hs_bridge_t *b, const uint8_t *p, uint8_t len)
 /* The values of an UPDATE taken by take_update() still sit in the frame
  * buffer; they are copied before the next byte can overwrite it and before
  * anything reads or changes the commanded values. */
-static void commit_update(hs_bridge_t *b)
+static COLD void copy_update(hs_bridge_t *b)
 {
     const uint8_t *v = b->update_src;
-    if (!v)
-        return;
     b->update_src = 0;
     uint16_t *g = b->goal;
     for (uint8_t i = b->cfg.n_joints; i; i--, v += 2)
@@ -465,6 +471,13 @@ static void commit_update(hs_bridge_t *b)
     g = b->wheel_speed;
     for (uint8_t i = b->cfg.n_wheels; i; i--, v += 2)
         *g++ = get16(v);
+}
+
+/* Called on every run of host bytes: the test stays inline, the copy does not. */
+static inline void commit_update(hs_bridge_t *b)
+{
+    if (b->update_src)
+        copy_update(b);
 }
 
 static int on_torque(hs_bridge_t *b, const hs_msg_torque_t *m, uint8_t *detail)
@@ -697,14 +710,6 @@ static uint8_t servo_id(const hs_bridge_t *b, uint8_t index)
 {
     return b->cfg.ids[index];
 }
-
-/* Kept out of line so the common calls stay cheap: the idle pass and the
- * UPDATE should not pay for the register frames of the selecting paths. */
-#if defined(__GNUC__)
-#define COLD __attribute__((noinline))
-#else
-#define COLD
-#endif
 
 /* Motion packets are SYNC_WRITEs built while they are sent: begin_motion()
  * writes the 7 header bytes and works out the length from the selection,
