@@ -59,16 +59,40 @@ def test_bus_bytes_end_where_simavr_raises_txc(board):
     assert all(any(0 < f - c < 200 for c in board.bus_txc) for f in falls)
 
 
-def test_driver_released_on_udre_cuts_the_last_byte(tmp_path):
-    """The chip's UDRE comes a byte before TXC: a driver released there cuts the
-    last byte, the servo hears a broken packet and does not answer."""
-    elf = tmp_path / "de_on_udre.elf"
+def build_fixture(name: str, out: Path) -> Path:
+    elf = out / f"{name}.elf"
     subprocess.run(
         ["avr-gcc", "-mmcu=atmega128", "-DF_CPU=16000000UL", "-Os", "-std=c99", "-Wall", "-Wextra",
          "-Werror", "-DSIMAVR_SECTION", "-I/usr/include/simavr/avr",
          "-Wl,--undefined=_mmcu,--section-start=.mmcu=0x910000",
-         "-o", str(elf), str(Path(__file__).parent / "fixtures" / "de_on_udre.c")], check=True)
-    with SimavrBoard(elf, bus=VirtualBus([sv.dx117(1, baud=1)]), pins=PINS) as b:
+         "-o", str(elf), str(Path(__file__).parent / "fixtures" / f"{name}.c")], check=True)
+    return elf
+
+
+def test_packets_paused_mid_packet_are_heard_whole(tmp_path):
+    """A transmitter that parks mid-packet and resumes at any phase of simavr's TX
+    pump: each byte ends where simavr raises its TXC, the driver released there
+    covers it, and every packet reaches the servo."""
+    with SimavrBoard(build_fixture("de_pause", tmp_path), bus=VirtualBus([sv.dx117(1, baud=1)]), pins=PINS) as b:
+        b.run_for(0.15)
+        ping = instruction_packet(1, sv.PING)
+        assert bytes(x.byte for x in b.bus_tx) == ping * 64
+        assert all(x.heard for x in b.bus_tx)
+        assert len(b.bus.packets) == 64
+        assert len(b.bus_txc) == len(b.bus_tx)     # one byte per pump tick: TXC at each
+        assert all(0 <= c - x.end <= 4 for c, x in zip(b.bus_txc, b.bus_tx))
+        resumed = b.bus_tx[3::6]
+        cpb = b.byte_cycles(1e6)
+        # resumed while simavr's pump still ticks idle, a byte ends on its old phase,
+        # bits before a byte-time after its write; resumed after it stopped, a byte-time on
+        assert min(x.end - x.cycle for x in resumed) < cpb - 32
+        assert max(x.end - x.cycle for x in resumed) == cpb
+
+
+def test_driver_released_on_udre_cuts_the_last_byte(tmp_path):
+    """The chip's UDRE comes a byte before TXC: a driver released there cuts the
+    last byte, the servo hears a broken packet and does not answer."""
+    with SimavrBoard(build_fixture("de_on_udre", tmp_path), bus=VirtualBus([sv.dx117(1, baud=1)]), pins=PINS) as b:
         b.run_for(0.01)
         assert bytes(x.byte for x in b.bus_tx) == instruction_packet(1, sv.PING)
         assert [x.heard for x in b.bus_tx] == [True] * 5 + [False]
