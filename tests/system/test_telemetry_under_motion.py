@@ -3,7 +3,11 @@
 Host bytes arriving during a READ delay the bus UDRE interrupt behind the host
 RX interrupt; every read must still be heard by its servo and answered (a
 flake of the climb on simavr:// was a READ judged cut short by the board
-model, the servo silent, the telemetry reported not answered)."""
+model, the servo silent, the telemetry reported not answered). SYNC_WRITEs streamed while still being built also park
+the transmitter mid-packet, where simavr's TX pump keeps its old phase: byte ends
+must be simavr's, checked against the TXC raises it reports."""
+import bisect
+
 from simhost import split_packets
 
 TELEM_ANSWERED = 1
@@ -30,6 +34,12 @@ def test_every_read_answered_while_motion_streams(board, host):
     reads = [p for p in split_packets(bytes(b.byte for b in board.bus_tx if b.heard)) if p[4] == 0x02]
     assert len(reads) == 25 * rounds
     assert all(b.heard for b in board.bus_tx)
+    # the byte ends the board judged by are simavr's own: each TXC it raised lands on one
+    ends = sorted(b.end for b in board.bus_tx)
+    assert board.bus_txc
+    for c in board.bus_txc:
+        i = bisect.bisect_right(ends, c)
+        assert i and c - ends[i - 1] <= 4
     host.send("GET_STATUS")
     status = host.wait_for("STATUS")
     assert status.servo_timeouts == 0 and status.overruns == 0 and status.frames_lost == 0
