@@ -22,10 +22,11 @@ static bus_state_t bus_state;
 
 /* Feeds the received host bytes in place (both parts when the ring wraps),
  * and stops after a delimiter, which may have completed a frame, so that
- * frame reaches the bus before more input is read. True when it stopped there.
- * It also stops when another source wants the loop (idle_event): a host line
- * about as fast as the decoder would otherwise keep it here, the bus idle
- * (gaps of a whole frame) and the hardware watchdog unfed. */
+ * frame reaches the bus before more input is read. It also stops when another
+ * source wants the loop (idle_event): a host line about as fast as the
+ * decoder would otherwise keep it here, the bus idle (gaps of a whole frame)
+ * and the hardware watchdog unfed. True when it stopped with work left (a
+ * delimiter, or bytes still waiting, which no new interrupt may announce). */
 static bool pump_host_rx(void)
 {
     for (uint8_t n = uart_host_take_overruns(); n; n--)
@@ -33,8 +34,10 @@ static bool pump_host_rx(void)
     for (;;) {
         const uint8_t *bytes;
         uint8_t n = uart_host_rx_peek(&bytes);
-        if (!n || idle_event)
+        if (!n)
             return false;
+        if (idle_event)
+            return true; /* bytes left: the loop must come round without sleeping */
         uint8_t k = hs_bridge_host_rx_buf(&bridge, bytes, n);
         bool delimiter = bytes[k - 1u] == HS_FRAME_DELIMITER;
         uart_host_rx_consume(k);
