@@ -29,8 +29,9 @@ static bus_state_t bus_state;
  * delimiter, or bytes still waiting, which no new interrupt may announce). */
 static bool pump_host_rx(void)
 {
-    for (uint8_t n = uart_host_take_overruns(); n; n--)
-        hs_bridge_note_overrun(&bridge);
+    uint8_t overruns = uart_host_take_overruns();
+    if (overruns)
+        hs_bridge_note_overruns(&bridge, overruns);
     for (;;) {
         const uint8_t *bytes;
         uint8_t n = uart_host_rx_peek(&bytes);

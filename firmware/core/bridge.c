@@ -675,6 +675,11 @@ void hs_bridge_note_overrun(hs_bridge_t *b)
     b->hal_overruns++;
 }
 
+void hs_bridge_note_overruns(hs_bridge_t *b, uint8_t n)
+{
+    b->hal_overruns += n;
+}
+
 void hs_bridge_tick_ms(hs_bridge_t *b, uint16_t elapsed_ms)
 {
     commit_update(b);

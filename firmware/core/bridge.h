@@ -55,6 +55,8 @@ uint8_t hs_bridge_host_rx_buf(hs_bridge_t *b, const uint8_t *bytes, uint8_t n);
 uint8_t hs_bridge_host_tx(hs_bridge_t *b, uint8_t *out, uint8_t max);
 /* A host-RX overrun seen by the HAL (ring full, DOR): counted in STATUS.overruns. */
 void hs_bridge_note_overrun(hs_bridge_t *b);
+/* n of them at once (a HAL under a flood of input sees many per pass). */
+void hs_bridge_note_overruns(hs_bridge_t *b, uint8_t n);
 
 void hs_bridge_tick_ms(hs_bridge_t *b, uint16_t elapsed_ms);
 

@@ -91,6 +91,7 @@ void hs_bridge_host_rx(hs_bridge_t *b, uint8_t byte);
 uint8_t hs_bridge_host_rx_buf(hs_bridge_t *b, const uint8_t *bytes, uint8_t n);
 uint8_t hs_bridge_host_tx(hs_bridge_t *b, uint8_t *out, uint8_t max);
 void hs_bridge_note_overrun(hs_bridge_t *b);
+void hs_bridge_note_overruns(hs_bridge_t *b, uint8_t n);
 void hs_bridge_tick_ms(hs_bridge_t *b, uint16_t elapsed_ms);
 const hs_bus_xfer_t *hs_bridge_bus_next(hs_bridge_t *b);
 bool hs_bridge_bus_rx(hs_bridge_t *b, uint8_t byte);

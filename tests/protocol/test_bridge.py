@@ -487,6 +487,10 @@ def test_overrun_from_hal_counted(b, host):
     lib.hs_bridge_note_overrun(b.b)
     host.send("GET_STATUS")
     assert host.recv()[0].overruns == 1
+    lib.hs_bridge_note_overruns(b.b, 200)     # a flood: many per HAL pass
+    lib.hs_bridge_note_overruns(b.b, 0)
+    host.send("GET_STATUS")
+    assert host.recv()[0].overruns == 201
 
 
 def test_hello_from_a_restarted_host_is_not_counted_as_lost_frames(b, host):
