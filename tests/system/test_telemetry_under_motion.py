@@ -8,6 +8,7 @@ the transmitter mid-packet, where simavr's TX pump keeps its old phase: byte end
 must be simavr's, checked against the TXC raises it reports."""
 import bisect
 
+import pytest
 from simhost import split_packets
 
 TELEM_ANSWERED = 1
@@ -19,7 +20,11 @@ def update(k: int) -> dict:
                 wheel_speed=[(100 + k) % 1024] * 7)
 
 
-def test_every_read_answered_while_motion_streams(board, host):
+# leads shift the stream against simavr's TX pump; at 15 and 25 us the board's old
+# phase guess judged a packet-ending byte cut that simavr had ended in time
+@pytest.mark.parametrize("lead_us", [0, 15, 25, 40])
+def test_every_read_answered_while_motion_streams(board, host, lead_us):
+    board.run_for(lead_us * 1e-6)
     rounds, answered = 10, []
     for r in range(rounds):
         host.send("READ", mask=ALL)
