@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT / "tests" / "system"))
 
 from helisnake.sim.bus import default_bus  # noqa: E402
 from helisnake.sim.simavr_board import DEFAULT_ELF, SimavrBoard  # noqa: E402
-from simhost import JOINT_IDS, WHEEL_IDS, Host, split_packets  # noqa: E402
+from simhost import Host, split_packets  # noqa: E402
 
 FIGURES: dict[str, object] = {}
 OUT = ROOT / "build" / "bench-avr.json"
@@ -43,10 +43,7 @@ def session(host_baud: int) -> tuple[SimavrBoard, Host]:
     board.run_for(0.005)
     host = Host(board)
     host.hello()
-    host.send("CONFIG", bus_baud=1, watchdog_ms=1000, telemetry_mask=0, telemetry_period_ms=0,
-              joint_speed=100, n_joints=18, n_wheels=7, ids=JOINT_IDS + WHEEL_IDS)
-    host.wait_for("ACK")
-    board.run_for(0.05)
+    host.configure(watchdog_ms=1000)
     return board, host
 
 

@@ -15,7 +15,7 @@ sys.path.insert(0, str(ROOT / "tests" / "system"))
 
 from helisnake.sim.bus import default_bus  # noqa: E402
 from helisnake.sim.simavr_board import SimavrBoard  # noqa: E402
-from simhost import JOINT_IDS, WHEEL_IDS, Host, split_packets  # noqa: E402
+from simhost import Host, split_packets  # noqa: E402
 
 HOST_BAUD = 500000
 
@@ -38,9 +38,7 @@ def test_stream_then_request(elf, n_frames):
         board.run_for(0.005)
         host = Host(board)
         host.hello()
-        host.send("CONFIG", bus_baud=1, watchdog_ms=1000, telemetry_mask=0, telemetry_period_ms=0,
-                  joint_speed=100, n_joints=18, n_wheels=7, ids=JOINT_IDS + WHEEL_IDS)
-        host.wait_for("ACK")
+        host.configure(watchdog_ms=1000)
         ok_before = len(board.bus_tx)
         for k in range(n_frames):
             host.send("UPDATE", n_joints=18, n_wheels=7, goal=goals(k), wheel_speed=[(100 + k) % 1024] * 7)

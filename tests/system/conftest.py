@@ -4,7 +4,7 @@ import pytest
 from helisnake.sim.bus import default_bus
 from helisnake.sim.simavr_board import DEFAULT_ELF, SimavrBoard
 from helisnake import protocol_spec
-from simhost import JOINT_IDS, WHEEL_IDS, Host
+from simhost import Host
 
 
 @pytest.fixture(scope="session")
@@ -26,9 +26,5 @@ def host(board):
     h = Host(board)
     ident = h.hello()
     assert ident.spec_hash == protocol_spec.SPEC_HASH
-    # the robot's servo table, as protocol/vectors assume it
-    h.send("CONFIG", bus_baud=1, watchdog_ms=250, telemetry_mask=0, telemetry_period_ms=0,
-           joint_speed=100, n_joints=18, n_wheels=7, ids=JOINT_IDS + WHEEL_IDS)
-    h.wait_for("ACK")
-    board.run_for(0.05)        # let the EEPROM write finish
+    h.configure(watchdog_ms=250)
     return h

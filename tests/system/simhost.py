@@ -49,6 +49,13 @@ class Host:
         self.send("HELLO", spec_hash=protocol_spec.SPEC_HASH)
         return self.wait_for("IDENTIFY")
 
+    def configure(self, watchdog_ms: int) -> None:
+        """Store the robot's servo table (as protocol/vectors assume it) and let the EEPROM write finish."""
+        self.send("CONFIG", bus_baud=1, watchdog_ms=watchdog_ms, telemetry_mask=0, telemetry_period_ms=0,
+                  joint_speed=100, n_joints=18, n_wheels=7, ids=JOINT_IDS + WHEEL_IDS)
+        self.wait_for("ACK")
+        self.board.run_for(0.05)
+
 
 def split_packets(data: bytes) -> list[bytes]:
     """Dynamixel packets from a run of bus bytes (FF FF id len ...)."""
