@@ -43,7 +43,7 @@ from helisnake.errors import ConfigError, HelisnakeError
 from helisnake.latency import check_latency_timer
 from helisnake.protocol_spec import Msg, NackReason, PassthroughResult, StatusFlags, TelemetryFlags
 from helisnake.robot import RAD_S_PER_RPM, Robot, default_robot
-from helisnake.servo_map import (DIRECTION_BIT, POSITION_CENTRE, UNITS_PER_RAD,
+from helisnake.servo_map import (DIRECTION_BIT, POSITION_CENTRE, UNITS_PER_RAD, dxl_bps,
                                  goal_positions, joint_speed_command, wheel_commands)
 
 try:  # sim:// and simavr:// URL handlers, when their package is installed
@@ -174,20 +174,6 @@ class DxlStatus:
     error: int
     params: bytes
     packet: bytes
-
-
-def dxl_bps(baud_value: int) -> float:
-    """Dynamixel baud register value to bit/s."""
-    return 2_000_000.0 / (baud_value + 1)
-
-
-def dxl_baud_value(bps: float) -> int:
-    """The Dynamixel baud register value closest to bps; ConfigError if none is within 3 %."""
-    value = max(0, min(254, round(2_000_000.0 / bps - 1)))
-    if abs(dxl_bps(value) - bps) > 0.03 * bps:
-        raise ConfigError(f"{bps:g} bit/s cannot be made by a Dynamixel (2 Mbit/s / (value + 1)); "
-                          f"nearest is {dxl_bps(value):.0f} bit/s (value {value})")
-    return value
 
 
 def _signbit10(v: int) -> int:

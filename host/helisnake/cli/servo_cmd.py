@@ -15,7 +15,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 from helisnake.errors import ConfigError, HelisnakeError
-from helisnake.link import BridgeClient, DxlStatus, ServoNoReply, dxl_baud_value, dxl_bps
+from helisnake.link import BridgeClient, DxlStatus, ServoNoReply
+from helisnake.servo_map import dxl_baud_value, dxl_bps
 
 PING, READ, WRITE = 0x01, 0x02, 0x03
 ADDR_MODEL, ADDR_ID, ADDR_BAUD, ADDR_CW_LIMIT, ADDR_TORQUE, ADDR_PRESENT_POSITION = 0, 3, 4, 6, 24, 36

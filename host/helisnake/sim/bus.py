@@ -13,8 +13,9 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
+from helisnake.servo_map import dxl_bps
 from helisnake.sim.servo import (
-    BROADCAST_ID, ERR_CHECKSUM, SYNC_WRITE, WRITE, VirtualServo, baud_bps, dx117, rx28,
+    BROADCAST_ID, ERR_CHECKSUM, SYNC_WRITE, WRITE, VirtualServo, dx117, rx28,
 )
 
 MAX_PACKET = 250           # the SDK's cap; the servo's own buffer is smaller still
@@ -159,7 +160,7 @@ class VirtualBus:
         out = []
         for value in {s.baud_value for s in self.servos}:
             rx = self._receivers.setdefault(value, _Receiver())
-            rate = baud_bps(value)
+            rate = dxl_bps(value)
             if corrupt or abs(bps - rate) > BAUD_TOLERANCE * rate:
                 rx.reset()
             else:

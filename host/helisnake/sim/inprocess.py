@@ -30,8 +30,9 @@ from collections.abc import Callable, Iterable
 from typing import NamedTuple
 
 from helisnake.native import ffi, lib
+from helisnake.servo_map import dxl_bps
 from helisnake.sim.bus import VirtualBus, default_servos
-from helisnake.sim.servo import ERR_OVERLOAD, VirtualServo, baud_bps
+from helisnake.sim.servo import ERR_OVERLOAD, VirtualServo
 
 class BusXfer(NamedTuple):
     """One bus transaction as the core handed it to the HAL."""
@@ -304,7 +305,7 @@ class InProcessBoard:
             x = lib.hs_bridge_bus_next(b)
             if x != ffi.NULL:
                 self._tx_bytes = bytes(ffi.buffer(x.bytes, x.len))
-                self._tx_bps = baud_bps(x.baud)
+                self._tx_bps = dxl_bps(x.baud)
                 self._tx_start = now
                 self._tx_end = now + len(self._tx_bytes) * self.bus.byte_time(self._tx_bps)
                 self._expect = bool(x.expect_reply)

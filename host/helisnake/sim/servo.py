@@ -27,7 +27,7 @@ import functools
 import math
 from dataclasses import dataclass, field
 
-from helisnake.servo_map import UNITS_PER_RAD
+from helisnake.servo_map import UNITS_PER_RAD, dxl_bps
 
 # Instructions
 PING, READ, WRITE, REG_WRITE, ACTION, RESET, SYNC_WRITE = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x83
@@ -85,11 +85,6 @@ def _registers_in(addr: int, n: int) -> frozenset[int] | None:
     """Registers a write of n bytes at addr touches; None when a byte is no register's."""
     owners = [_BYTE_OWNER.get(a) for a in range(addr, addr + n)]
     return None if None in owners else frozenset(o[0] for o in owners)
-
-
-def baud_bps(value: int) -> float:
-    """Dynamixel baud register value to bit/s."""
-    return 2_000_000.0 / (value + 1)
 
 
 def signbit10(magnitude: float) -> int:
@@ -189,7 +184,7 @@ class VirtualServo:
 
     @property
     def bps(self) -> float:
-        return baud_bps(self._t[BAUD])
+        return dxl_bps(self._t[BAUD])
 
     @property
     def return_delay_s(self) -> float:

@@ -43,6 +43,8 @@ from typing import Any
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
 from helisnake.clock import VirtualClock
+from helisnake.errors import ConfigError
+from helisnake.servo_map import dxl_baud_value
 from helisnake.sim.bus import JOINT_IDS, WHEEL_IDS, VirtualBus
 from helisnake.sim.inprocess import InProcessBoard
 from helisnake.sim.servo import dx117, rx28
@@ -53,13 +55,6 @@ KNOWN = {"realtime", "seed", "servos", "factory", "model", "id", "baud", "servo_
          "silent", "silent_at", "overload", "overload_at", "loss", "tx_loss", "bridge_silent",
          "bits", "dt"}
 USAGE = "sim://[?option=value&...] (options: " + ", ".join(sorted(KNOWN)) + "; see helisnake.urlhandler.protocol_sim)"
-
-
-def _baud_value(bps: float) -> int:
-    value = max(0, min(254, round(2_000_000.0 / bps - 1)))
-    if abs(2_000_000.0 / (value + 1) - bps) > 0.03 * bps:
-        raise ValueError(f"baud={bps:g}: no Dynamixel baud value within 3 %")
-    return value
 
 
 class Serial(SerialBase):
@@ -103,9 +98,9 @@ class Serial(SerialBase):
             if "servo_baud" in opts:
                 baud = num("servo_baud", 1, int)
             else:
-                baud = _baud_value(num("baud", 57600.0 if kind == "factory" else 1e6))
-        except ValueError as e:
-            raise SerialException(f"sim://: {e}") from None
+                baud = dxl_baud_value(num("baud", 57600.0 if kind == "factory" else 1e6))
+        except ConfigError as e:
+            raise SerialException(f"sim://: baud: {e}") from None
         if kind == "default":
             servos = [dx117(i, baud) for i in JOINT_IDS] + [rx28(i, baud, wheel=True) for i in WHEEL_IDS]
         elif kind == "factory":
