@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import random
+import re
 
 from hypothesis import given, settings, strategies as st
 
 from helisnake import protocol as P
 from helisnake.native import ffi, lib
+from helisnake.native_build import CORE
 from helisnake.protocol_spec import MAX_BODY, MAX_PAYLOAD, MAX_RAW
 
 payloads = st.binary(max_size=MAX_PAYLOAD)
@@ -170,3 +172,15 @@ def test_bridge_footprint_is_reported():
     size = lib.hs_native_sizeof_bridge()
     print(f"sizeof(hs_bridge_t) native = {size}")
     assert size < 1024
+
+
+def test_every_core_function_and_layout_reaches_python():
+    """The cdef is made from the headers: every function they declare is in lib,
+    and the bridge state has the compiler's size."""
+    declared = set()
+    for h in CORE.glob("*.h"):
+        text = re.sub(r"/\*.*?\*/", "", h.read_text(), flags=re.S)
+        declared |= set(re.findall(r"^[^#\s].*?\b(hs_\w+)\s*\(", text, flags=re.M))
+    assert "hs_bridge_bus_fill" in declared and "hs_frame_seq" in declared
+    assert sorted(n for n in declared if not hasattr(lib, n)) == []
+    assert ffi.sizeof("hs_bridge_t") == lib.hs_native_sizeof_bridge()
