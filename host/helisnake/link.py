@@ -46,11 +46,6 @@ from helisnake.robot import RAD_S_PER_RPM, Robot, default_robot
 from helisnake.servo_map import (DIRECTION_BIT, POSITION_CENTRE, UNITS_PER_RAD, dxl_bps,
                                  goal_positions, joint_speed_command, wheel_commands)
 
-try:  # sim:// and simavr:// URL handlers, when their package is installed
-    import helisnake.urlhandler.register  # noqa: F401
-except ImportError:  # pragma: no cover
-    pass
-
 STALL_TORQUE_NM = 3.7      # DX-117 and RX-28 at 18.5 V; Present Load is a fraction of it
 LOAD_FULL_SCALE = 1023
 BITS_PER_BYTE = 10         # 8N1 on the host link

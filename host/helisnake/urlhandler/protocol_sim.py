@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import time
 import urllib.parse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
@@ -46,8 +46,10 @@ from helisnake.clock import VirtualClock
 from helisnake.errors import ConfigError
 from helisnake.servo_map import dxl_baud_value
 from helisnake.sim.bus import JOINT_IDS, WHEEL_IDS, VirtualBus
-from helisnake.sim.inprocess import InProcessBoard
 from helisnake.sim.servo import dx117, rx28
+
+if TYPE_CHECKING:
+    from helisnake.sim.inprocess import InProcessBoard
 
 MAX_BLOCK_S = 60.0      # a read with timeout=None gives up after this much virtual time
 POLL_S = 0.0005         # wall-clock step of a waiting read in real-time mode
@@ -119,6 +121,7 @@ class Serial(SerialBase):
         if num("dt", 0.005) <= 0:
             raise SerialException(f"sim://: dt={opts['dt']} must be > 0")
         try:
+            from helisnake.sim.inprocess import InProcessBoard  # needs `make native`; said below if missing
             board = InProcessBoard(
                 servos, host_bps=self._baudrate, bits_per_byte=bits, physics_dt=num("dt", 0.005),
                 seed=num("seed", 0, int), loss=num("loss", 0.0), tx_loss=num("tx_loss", 0.0),
