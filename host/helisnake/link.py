@@ -43,10 +43,9 @@ from helisnake.errors import ConfigError, HelisnakeError
 from helisnake.latency import check_latency_timer
 from helisnake.protocol_spec import Msg, NackReason, PassthroughResult, StatusFlags, TelemetryFlags
 from helisnake.robot import RAD_S_PER_RPM, Robot, default_robot
-from helisnake.servo_map import (DIRECTION_BIT, POSITION_CENTRE, UNITS_PER_RAD, dxl_bps,
-                                 goal_positions, joint_speed_command, wheel_commands)
+from helisnake.servo_map import (DIRECTION_BIT, POSITION_CENTRE, STALL_TORQUE_NM, UNITS_PER_RAD,
+                                 dxl_bps, goal_positions, joint_speed_command, wheel_commands)
 
-STALL_TORQUE_NM = 3.7      # DX-117 and RX-28 at 18.5 V; Present Load is a fraction of it
 LOAD_FULL_SCALE = 1023
 BITS_PER_BYTE = 10         # 8N1 on the host link
 BUS_BITS_PER_BYTE = 11     # the bridge's own allowance per bus byte

@@ -24,6 +24,16 @@ POSITION_MAX = 1023
 UNITS_PER_RAD = 1024.0 / math.radians(300.0)
 SPEED_MAX = 1023
 DIRECTION_BIT = 1024  # set: clockwise
+STALL_TORQUE_NM = 3.7  # DX-117 and RX-28 at 18.5 V; Present Load is a fraction of it
+ERROR_BITS = {  # the status packet's error byte
+    0x01: "input voltage", 0x02: "angle limit", 0x04: "overheating", 0x08: "range",
+    0x10: "checksum", 0x20: "overload", 0x40: "instruction",
+}
+
+
+def error_names(bits: int) -> str:
+    """A status error byte as its bits' names ("overload, range"), or "none"."""
+    return ", ".join(name for bit, name in ERROR_BITS.items() if bits & bit) or "none"
 
 
 def dxl_bps(baud_value: int) -> float:

@@ -16,7 +16,7 @@ from contextlib import contextmanager
 
 from helisnake.errors import ConfigError, HelisnakeError
 from helisnake.link import BridgeClient, DxlStatus, ServoNoReply
-from helisnake.servo_map import dxl_baud_value, dxl_bps
+from helisnake.servo_map import dxl_baud_value, dxl_bps, error_names
 
 PING, READ, WRITE = 0x01, 0x02, 0x03
 ADDR_MODEL, ADDR_ID, ADDR_BAUD, ADDR_CW_LIMIT, ADDR_TORQUE, ADDR_PRESENT_POSITION = 0, 3, 4, 6, 24, 36
@@ -24,18 +24,11 @@ MODELS = {117: "DX-117", 28: "RX-28"}
 # The ROBOTIS baud table (value: nominal bit/s), fastest first; 34 is the factory setting.
 STANDARD_BAUDS = {1: 1_000_000, 3: 500_000, 4: 400_000, 7: 250_000, 9: 200_000,
                   16: 115_200, 34: 57_600, 103: 19_200, 207: 9_600}
-ERROR_BITS = ((0x01, "input voltage"), (0x02, "angle limit"), (0x04, "overheating"),
-              (0x08, "range"), (0x10, "checksum"), (0x20, "overload"), (0x40, "instruction"))
 UNITS_PER_DEG = 1024.0 / 300.0
 
 
 class SetupError(HelisnakeError):
     """A setup step failed; the message says what to check."""
-
-
-def errors_text(err: int) -> str:
-    names = [n for bit, n in ERROR_BITS if err & bit]
-    return "none" if not names else ", ".join(names)
 
 
 def baud_arg(text: str) -> int:
@@ -125,7 +118,7 @@ def read(link: BridgeClient, servo_id: int, baud: int | None, addr: int, n: int)
     if st is None or len(st.params) != n:
         raise SetupError(f"servo {servo_id}: READ of {n} byte(s) at address {addr} returned "
                          f"{st.params.hex(' ') if st else 'nothing'} (error bits: "
-                         f"{errors_text(st.error) if st else 'n/a'})")
+                         f"{error_names(st.error) if st else 'n/a'})")
     return st.params
 
 
@@ -139,7 +132,7 @@ def write(link: BridgeClient, servo_id: int, baud: int | None, addr: int, data: 
         return
     if st is not None and st.error & ~0x20:
         raise SetupError(f"servo {servo_id} refused the write at address {addr}: "
-                         f"error bits {errors_text(st.error)}")
+                         f"error bits {error_names(st.error)}")
 
 
 def _where(link: BridgeClient, baud: int | None) -> str:
@@ -165,7 +158,7 @@ def describe(link: BridgeClient, servo_id: int, baud: int | None, st: DxlStatus)
     model, fw = model_of(link, servo_id, baud)
     name = MODELS.get(model, f"unknown model {model}")
     return (f"id {servo_id} at {_where(link, baud)}: {name} (model {model}), firmware {fw}, "
-            f"error bits: {errors_text(st.error)}")
+            f"error bits: {error_names(st.error)}")
 
 
 # ---------------------------------------------------------------- actions

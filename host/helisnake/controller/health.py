@@ -10,16 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-STALL_TORQUE_NM = 3.7  # both servos at 18.5 V; Present Load is a fraction of it
-
-ERROR_BITS = {
-    0x01: "input voltage", 0x02: "angle limit", 0x04: "overheating", 0x08: "range",
-    0x10: "checksum", 0x20: "overload", 0x40: "instruction",
-}
-
-
-def error_names(bits: int) -> str:
-    return ", ".join(name for bit, name in ERROR_BITS.items() if bits & bit) or "none"
+from helisnake.servo_map import STALL_TORQUE_NM, error_names
 
 
 @dataclass(frozen=True)

@@ -21,9 +21,8 @@ import numpy as np
 
 from helisnake.plant import G, Plant, PlantState
 from helisnake.robot import Robot
-from helisnake.servo_map import joint_angles_from_positions
+from helisnake.servo_map import STALL_TORQUE_NM, joint_angles_from_positions
 from helisnake.sim.bus import VirtualBus
-from helisnake.sim.servo import STALL_TORQUE_NM
 
 
 @dataclass

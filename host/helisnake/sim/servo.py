@@ -27,7 +27,7 @@ import functools
 import math
 from dataclasses import dataclass, field
 
-from helisnake.servo_map import UNITS_PER_RAD, dxl_bps
+from helisnake.servo_map import STALL_TORQUE_NM, UNITS_PER_RAD, dxl_bps
 
 # Instructions
 PING, READ, WRITE, REG_WRITE, ACTION, RESET, SYNC_WRITE = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x83
@@ -77,7 +77,6 @@ POSITION_UNITS = 1024           # 1024 units span 300 degrees, so 512 is the exa
 RAD_PER_POSITION = 1.0 / UNITS_PER_RAD
 RPM_PER_SPEED_UNIT = 0.111
 NO_LOAD_RPM = 85.0              # at 18.5 V
-STALL_TORQUE_NM = 3.7
 
 
 @functools.cache
