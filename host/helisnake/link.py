@@ -43,8 +43,8 @@ from helisnake.errors import ConfigError, HelisnakeError
 from helisnake.latency import check_latency_timer
 from helisnake.protocol_spec import Msg, NackReason, PassthroughResult, StatusFlags, TelemetryFlags
 from helisnake.robot import RAD_S_PER_RPM, Robot, default_robot
-from helisnake.servo_map import (DIRECTION_BIT, POSITION_CENTRE, STALL_TORQUE_NM, UNITS_PER_RAD,
-                                 dxl_bps, goal_positions, joint_speed_command, wheel_commands)
+from helisnake.servo_map import (POSITION_CENTRE, STALL_TORQUE_NM, UNITS_PER_RAD, dxl_bps,
+                                 from_signbit10, goal_positions, joint_speed_command, wheel_commands)
 
 LOAD_FULL_SCALE = 1023
 BITS_PER_BYTE = 10         # 8N1 on the host link
@@ -168,10 +168,6 @@ class DxlStatus:
     error: int
     params: bytes
     packet: bytes
-
-
-def _signbit10(v: int) -> int:
-    return -(v & 0x3FF) if v & DIRECTION_BIT else v & 0x3FF
 
 
 def _nack_text(msg_id: int, reason: int, detail: int) -> str:
@@ -675,8 +671,8 @@ class BridgeClient:
         n_j = ident.n_joints if ident else self.robot.joint_ids.size
         i = m.index
         servo_angle = (m.position - POSITION_CENTRE) / UNITS_PER_RAD
-        rpm_units = _signbit10(m.speed)
-        load = _signbit10(m.load) / LOAD_FULL_SCALE * STALL_TORQUE_NM
+        rpm_units = from_signbit10(m.speed)
+        load = from_signbit10(m.load) / LOAD_FULL_SCALE * STALL_TORQUE_NM
         if i < n_j and i < self.robot.joint_ids.size:
             kind = "joint"
             jk = divmod(i, 3)

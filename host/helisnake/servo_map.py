@@ -36,6 +36,11 @@ def error_names(bits: int) -> str:
     return ", ".join(name for bit, name in ERROR_BITS.items() if bits & bit) or "none"
 
 
+def from_signbit10(value: int) -> int:
+    """Present Speed / Present Load (0..2047, bit 10 set for CW) as a signed magnitude."""
+    return -(value & SPEED_MAX) if value & DIRECTION_BIT else value & SPEED_MAX
+
+
 def dxl_bps(baud_value: int) -> float:
     """Dynamixel baud register value to bit/s."""
     return 2_000_000.0 / (baud_value + 1)

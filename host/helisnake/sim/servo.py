@@ -92,10 +92,6 @@ def signbit10(magnitude: float) -> int:
     return m | 0x400 if magnitude < 0 and m else m
 
 
-def from_signbit10(value: int) -> int:
-    return -(value & 0x3FF) if value & 0x400 else value & 0x3FF
-
-
 @dataclass
 class Faults:
     """Injected faults. `silent` drops every reply; `error_bits` are ORed into every status."""
