@@ -74,7 +74,6 @@ _REGISTERS: dict[int, tuple[int, bool, int | None]] = {
 _BYTE_OWNER = {a + i: (a, i) for a, (w, _, _) in _REGISTERS.items() for i in range(w)}
 
 POSITION_UNITS = 1024           # 1024 units span 300 degrees, so 512 is the exact centre (as servo_map)
-RAD_PER_POSITION = 1.0 / UNITS_PER_RAD
 RPM_PER_SPEED_UNIT = 0.111
 NO_LOAD_RPM = 85.0              # at 18.5 V
 
@@ -211,11 +210,6 @@ class VirtualServo:
         self._position = value
         self._drift_dt = 0.0
         self._steady = None
-
-    @property
-    def angle_rad(self) -> float:
-        """Present angle from the centre (512), radians, + = CCW."""
-        return (self.position - 512.0) * RAD_PER_POSITION
 
     @property
     def speed_rad_s(self) -> float:

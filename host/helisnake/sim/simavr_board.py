@@ -312,9 +312,6 @@ class SimavrBoard:
         """Cycles the BUSY pin has been high (0 without a busy pin)."""
         return int(self._lib.hs_sim_pin_high_cycles(self._s, TAG_BUSY)) if self.pins.busy else 0
 
-    def de_level(self) -> int:
-        return self._de
-
     def rx_dropped(self, uart: int) -> int:
         return int(self._lib.hs_sim_rx_dropped(self._s, uart))
 
