@@ -1,9 +1,9 @@
 """Where the host's time comes from: the wall clock, or a simulator's.
 
-The link client asks its port for a clock (``getattr(port, "clock",
-RealClock())``). Hardware ports have none and get the monotonic wall clock;
-``sim://`` hands over its virtual clock, so sleeping on it advances the
-simulated board instead of waiting. This is the only difference between a
+The link client asks its port for a clock (``getattr(port, "clock", None)
+or RealClock()``). Hardware ports have none and get the monotonic wall clock;
+``sim://`` and ``simavr://?speed=fast`` hand over a virtual clock, so sleeping
+on it advances the simulated board instead of waiting. This is the only difference between a
 simulated and a real robot that the host code ever sees.
 """
 
@@ -22,7 +22,7 @@ class Clock(Protocol):
 
 
 class RealClock:
-    """The monotonic wall clock (hardware, and ``sim://?realtime=1``)."""
+    """The monotonic wall clock (hardware, ``sim://?realtime=1``, ``simavr://?speed=realtime``)."""
 
     def now(self) -> float:
         return time.monotonic()
