@@ -39,12 +39,13 @@ import serial
 from helisnake import protocol
 from helisnake import protocol_spec as spec
 from helisnake.clock import Clock, RealClock
+from helisnake.dxl import READ, STALL_TORQUE_NM, dxl_bps
 from helisnake.errors import ConfigError, HelisnakeError
 from helisnake.latency import check_latency_timer
 from helisnake.protocol_spec import Msg, NackReason, PassthroughResult, StatusFlags, TelemetryFlags
 from helisnake.robot import RAD_S_PER_RPM, Robot, default_robot
-from helisnake.servo_map import (POSITION_CENTRE, STALL_TORQUE_NM, UNITS_PER_RAD, dxl_bps,
-                                 from_signbit10, goal_positions, joint_speed_command, wheel_commands)
+from helisnake.servo_map import (POSITION_CENTRE, UNITS_PER_RAD, from_signbit10, goal_positions,
+                                 joint_speed_command, wheel_commands)
 
 LOAD_FULL_SCALE = 1023
 BITS_PER_BYTE = 10         # 8N1 on the host link
@@ -453,7 +454,7 @@ class BridgeClient:
         status return level), ServoNoReply when the servo stays silent or garbles it."""
         bval = 0xFF if baud is None else baud
         bps = dxl_bps(self.identity.bus_baud if (baud is None and self.identity) else (baud or 1))
-        reply_len = 6 + (params[1] if instruction == 0x02 and len(params) == 2 else 0)
+        reply_len = 6 + (params[1] if instruction == READ and len(params) == 2 else 0)
         bus_s = (6 + len(params) + reply_len) * BUS_BITS_PER_BYTE / bps * 1.25 + RETURN_DELAY_MAX_S
         m = self.request("PASSTHROUGH", extra=bus_s, baud=bval, id=servo_id,
                          instruction=instruction, params=list(params))

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from helisnake.errors import ConfigError, ServoRangeError
+from helisnake.errors import ServoRangeError
 from helisnake.robot import AXES, RAD_S_PER_RPM, Robot
 
 POSITION_CENTRE = 512
@@ -24,37 +24,11 @@ POSITION_MAX = 1023
 UNITS_PER_RAD = 1024.0 / math.radians(300.0)
 SPEED_MAX = 1023
 DIRECTION_BIT = 1024  # set: clockwise
-STALL_TORQUE_NM = 3.7  # DX-117 and RX-28 at 18.5 V; Present Load is a fraction of it
-ERROR_BITS = {  # the status packet's error byte
-    0x01: "input voltage", 0x02: "angle limit", 0x04: "overheating", 0x08: "range",
-    0x10: "checksum", 0x20: "overload", 0x40: "instruction",
-}
-
-
-def error_names(bits: int) -> str:
-    """A status error byte as its bits' names ("overload, range"), or "none"."""
-    return ", ".join(name for bit, name in ERROR_BITS.items() if bits & bit) or "none"
 
 
 def from_signbit10(value: int) -> int:
     """Present Speed / Present Load (0..2047, bit 10 set for CW) as a signed magnitude."""
     return -(value & SPEED_MAX) if value & DIRECTION_BIT else value & SPEED_MAX
-
-
-def dxl_bps(baud_value: int) -> float:
-    """Dynamixel baud register value to bit/s."""
-    return 2_000_000.0 / (baud_value + 1)
-
-
-def dxl_baud_value(bps: float) -> int:
-    """The Dynamixel baud register value closest to bps; ConfigError if none is within 3 %."""
-    if not math.isfinite(bps) or bps <= 0:
-        raise ConfigError(f"{bps:g} bit/s is not a baud rate (want a positive number, e.g. 1000000)")
-    value = max(0, min(254, round(2_000_000.0 / bps - 1)))
-    if abs(dxl_bps(value) - bps) > 0.03 * bps:
-        raise ConfigError(f"{bps:g} bit/s cannot be made by a Dynamixel (2 Mbit/s / (value + 1)); "
-                          f"nearest is {dxl_bps(value):.0f} bit/s (value {value})")
-    return value
 
 
 def goal_positions(robot: Robot, joint_angles: np.ndarray) -> np.ndarray:

@@ -14,13 +14,11 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
+from helisnake.dxl import MODEL_NAMES, MODEL_RX28, PING, READ, WRITE, dxl_baud_value, dxl_bps, error_names
 from helisnake.errors import ConfigError, HelisnakeError
 from helisnake.link import BridgeClient, DxlStatus, ServoNoReply
-from helisnake.servo_map import dxl_baud_value, dxl_bps, error_names
 
-PING, READ, WRITE = 0x01, 0x02, 0x03
 ADDR_MODEL, ADDR_ID, ADDR_BAUD, ADDR_CW_LIMIT, ADDR_TORQUE, ADDR_PRESENT_POSITION = 0, 3, 4, 6, 24, 36
-MODELS = {117: "DX-117", 28: "RX-28"}
 # The ROBOTIS baud table (value: nominal bit/s), fastest first; 34 is the factory setting.
 STANDARD_BAUDS = {1: 1_000_000, 3: 500_000, 4: 400_000, 7: 250_000, 9: 200_000,
                   16: 115_200, 34: 57_600, 103: 19_200, 207: 9_600}
@@ -156,7 +154,7 @@ def model_of(link: BridgeClient, servo_id: int, baud: int | None) -> tuple[int, 
 
 def describe(link: BridgeClient, servo_id: int, baud: int | None, st: DxlStatus) -> str:
     model, fw = model_of(link, servo_id, baud)
-    name = MODELS.get(model, f"unknown model {model}")
+    name = MODEL_NAMES.get(model, f"unknown model {model}")
     return (f"id {servo_id} at {_where(link, baud)}: {name} (model {model}), firmware {fw}, "
             f"error bits: {error_names(st.error)}")
 
@@ -253,8 +251,8 @@ def cmd_wheel_mode(link: BridgeClient, args: argparse.Namespace) -> int:
     sid, baud = args.id, args.baud
     _need(link, sid, baud)
     model, _ = model_of(link, sid, baud)
-    if model != 28:
-        raise SetupError(f"servo {sid} is a {MODELS.get(model, f'model {model}')}: only the RX-28 "
+    if model != MODEL_RX28:
+        raise SetupError(f"servo {sid} is a {MODEL_NAMES.get(model, f'model {model}')}: only the RX-28 "
                          f"has wheel mode (the DX-117 would stall against its angle limits)")
     return _set_limits(link, sid, baud, 0, 0, "wheel mode (endless rotation)")
 

@@ -11,12 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from helisnake.controller.health import HealthLimits, servo_fault
+from helisnake.dxl import MODEL_DX117, MODEL_NAMES, MODEL_RX28, READ
+from helisnake.link import ServoNoReply
 from helisnake.robot import AXES, Robot
 from helisnake.servo_map import goal_positions
-
-DXL_READ = 0x02
-MODEL_DX117 = 117
-MODEL_RX28 = 28
 
 
 def servo_labels(robot: Robot) -> dict[int, str]:
@@ -36,8 +34,6 @@ def check_servos(link, robot: Robot, limits: HealthLimits, goal_angles: list[np.
     """Problems found (empty when every servo is fit to climb). `goal_angles` are the
     joint configurations the climb will command; their goals must fit each joint
     servo's angle limits."""
-    from helisnake.link import ServoNoReply  # the link module imports the URL handlers
-
     problems: list[str] = []
     labels = servo_labels(robot)
     ids = [int(i) for i in robot.joint_ids.ravel()] + [int(i) for i in robot.wheel_ids]
@@ -47,15 +43,15 @@ def check_servos(link, robot: Robot, limits: HealthLimits, goal_angles: list[np.
         label = labels[index]
         want = MODEL_DX117 if index < n_j else MODEL_RX28
         try:
-            model_st = link.passthrough(sid, DXL_READ, bytes([0, 2]))
-            limit_st = link.passthrough(sid, DXL_READ, bytes([6, 4]))
+            model_st = link.passthrough(sid, READ, bytes([0, 2]))
+            limit_st = link.passthrough(sid, READ, bytes([6, 4]))
         except ServoNoReply as e:
             problems.append(f"{label}: {e}")
             continue
         model = int.from_bytes(model_st.params[:2], "little")
         if model != want:
             problems.append(f"{label} (id {sid}): model number {model}, expected {want} "
-                            f"({'DX-117' if want == MODEL_DX117 else 'RX-28'})")
+                            f"({MODEL_NAMES[want]})")
             continue
         cw = int.from_bytes(limit_st.params[0:2], "little")
         ccw = int.from_bytes(limit_st.params[2:4], "little")

@@ -13,10 +13,8 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-from helisnake.servo_map import dxl_bps
-from helisnake.sim.servo import (
-    BROADCAST_ID, ERR_CHECKSUM, SYNC_WRITE, WRITE, VirtualServo, dx117, rx28,
-)
+from helisnake.dxl import BROADCAST_ID, SYNC_WRITE, WRITE, dxl_bps
+from helisnake.sim.servo import ERR_CHECKSUM, VirtualServo, dx117, rx28
 
 MAX_PACKET = 250           # the SDK's cap; the servo's own buffer is smaller still
 INTER_BYTE_GAP_S = 0.100   # a longer silence makes a servo drop a partial packet

@@ -17,10 +17,8 @@ from pathlib import Path
 from typing import TextIO
 
 from helisnake import protocol
+from helisnake.dxl import ACTION, PING, READ, REG_WRITE, RESET, SYNC_WRITE, WRITE
 from helisnake.sim.bus import Reply, _Receiver
-from helisnake.sim.servo import (
-    ACTION, PING, READ, REG_WRITE, RESET, SYNC_WRITE, WRITE,
-)
 
 INSTRUCTIONS = {PING: "PING", READ: "READ", WRITE: "WRITE", REG_WRITE: "REG_WRITE",
                 ACTION: "ACTION", RESET: "RESET", SYNC_WRITE: "SYNC_WRITE"}

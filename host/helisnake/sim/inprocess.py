@@ -30,7 +30,7 @@ from collections.abc import Callable, Iterable
 from typing import NamedTuple
 
 from helisnake.native import ffi, lib
-from helisnake.servo_map import dxl_bps
+from helisnake.dxl import dxl_bps
 from helisnake.sim.bus import VirtualBus, default_servos
 from helisnake.sim.servo import ERR_OVERLOAD, VirtualServo
 

@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from helisnake.dxl import STALL_TORQUE_NM
 from helisnake.plant import G, Plant, PlantState
 from helisnake.robot import Robot
-from helisnake.servo_map import STALL_TORQUE_NM, joint_angles_from_positions
+from helisnake.servo_map import joint_angles_from_positions
 from helisnake.sim.bus import VirtualBus
 
 

@@ -27,11 +27,10 @@ import functools
 import math
 from dataclasses import dataclass, field
 
-from helisnake.servo_map import STALL_TORQUE_NM, UNITS_PER_RAD, dxl_bps
-
-# Instructions
-PING, READ, WRITE, REG_WRITE, ACTION, RESET, SYNC_WRITE = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x83
-BROADCAST_ID = 0xFE
+from helisnake.dxl import (  # noqa: F401  (BROADCAST_ID, SYNC_WRITE: for tests that build packets)
+    ACTION, BROADCAST_ID, MODEL_DX117, MODEL_RX28, PING, READ, REG_WRITE, RESET, SYNC_WRITE, WRITE, dxl_bps,
+)
+from helisnake.servo_map import UNITS_PER_RAD
 
 # Error bits
 ERR_VOLTAGE, ERR_ANGLE, ERR_OVERHEAT, ERR_RANGE = 0x01, 0x02, 0x04, 0x08
@@ -49,9 +48,6 @@ PRESENT_POSITION, PRESENT_SPEED, PRESENT_LOAD = 36, 38, 40
 PRESENT_VOLTAGE, PRESENT_TEMPERATURE, REGISTERED, MOVING, LOCK, PUNCH = 42, 43, 44, 46, 47, 48
 TABLE_SIZE = 50
 EEPROM_END = 19  # addresses below this are EEPROM; Lock (47) = 1 makes them read-only
-
-MODEL_DX117 = 117
-MODEL_RX28 = 28
 
 # (address, width, writable, max value or None)
 _REGISTERS: dict[int, tuple[int, bool, int | None]] = {

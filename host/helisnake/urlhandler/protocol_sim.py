@@ -43,8 +43,8 @@ from typing import TYPE_CHECKING, Any
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
 from helisnake.clock import VirtualClock
+from helisnake.dxl import dxl_baud_value
 from helisnake.errors import ConfigError
-from helisnake.servo_map import dxl_baud_value
 from helisnake.sim.bus import JOINT_IDS, WHEEL_IDS, VirtualBus
 from helisnake.sim.servo import dx117, rx28
 

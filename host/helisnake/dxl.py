@@ -1,0 +1,43 @@
+"""Dynamixel Protocol 1.0 facts the host and the simulated servos share:
+instruction codes, model numbers, the status error bits, the baud register."""
+
+from __future__ import annotations
+
+import math
+
+from helisnake.errors import ConfigError
+
+PING, READ, WRITE, REG_WRITE, ACTION, RESET, SYNC_WRITE = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x83
+BROADCAST_ID = 0xFE
+
+MODEL_DX117 = 117
+MODEL_RX28 = 28
+MODEL_NAMES = {MODEL_DX117: "DX-117", MODEL_RX28: "RX-28"}
+
+STALL_TORQUE_NM = 3.7  # DX-117 and RX-28 at 18.5 V; Present Load is a fraction of it
+
+ERROR_BITS = {  # the status packet's error byte
+    0x01: "input voltage", 0x02: "angle limit", 0x04: "overheating", 0x08: "range",
+    0x10: "checksum", 0x20: "overload", 0x40: "instruction",
+}
+
+
+def error_names(bits: int) -> str:
+    """A status error byte as its bits' names ("overload, range"), or "none"."""
+    return ", ".join(name for bit, name in ERROR_BITS.items() if bits & bit) or "none"
+
+
+def dxl_bps(baud_value: int) -> float:
+    """Dynamixel baud register value to bit/s."""
+    return 2_000_000.0 / (baud_value + 1)
+
+
+def dxl_baud_value(bps: float) -> int:
+    """The Dynamixel baud register value closest to bps; ConfigError if none is within 3 %."""
+    if not math.isfinite(bps) or bps <= 0:
+        raise ConfigError(f"{bps:g} bit/s is not a baud rate (want a positive number, e.g. 1000000)")
+    value = max(0, min(254, round(2_000_000.0 / bps - 1)))
+    if abs(dxl_bps(value) - bps) > 0.03 * bps:
+        raise ConfigError(f"{bps:g} bit/s cannot be made by a Dynamixel (2 Mbit/s / (value + 1)); "
+                          f"nearest is {dxl_bps(value):.0f} bit/s (value {value})")
+    return value
