@@ -1,5 +1,6 @@
 """Dynamixel Protocol 1.0 facts the host and the simulated servos share:
-instruction codes, model numbers, the status error bits, the baud register."""
+instruction codes, control table addresses, model numbers, the status error
+bits, the baud register."""
 
 from __future__ import annotations
 
@@ -9,6 +10,19 @@ from helisnake.errors import ConfigError
 
 PING, READ, WRITE, REG_WRITE, ACTION, RESET, SYNC_WRITE = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x83
 BROADCAST_ID = 0xFE
+
+# Control table addresses
+MODEL, FIRMWARE, ID, BAUD, RETURN_DELAY = 0, 2, 3, 4, 5
+CW_LIMIT, CCW_LIMIT = 6, 8
+TEMP_LIMIT, MIN_VOLTAGE, MAX_VOLTAGE, MAX_TORQUE = 11, 12, 13, 14
+STATUS_RETURN_LEVEL, ALARM_LED, SHUTDOWN = 16, 17, 18
+TORQUE_ENABLE, LED = 24, 25
+CW_MARGIN, CCW_MARGIN, CW_SLOPE, CCW_SLOPE = 26, 27, 28, 29
+GOAL_POSITION, MOVING_SPEED, TORQUE_LIMIT = 30, 32, 34
+PRESENT_POSITION, PRESENT_SPEED, PRESENT_LOAD = 36, 38, 40
+PRESENT_VOLTAGE, PRESENT_TEMPERATURE, REGISTERED, MOVING, LOCK, PUNCH = 42, 43, 44, 46, 47, 48
+TABLE_SIZE = 50
+EEPROM_END = 19  # addresses below this are EEPROM; Lock (47) = 1 makes them read-only
 
 MODEL_DX117 = 117
 MODEL_RX28 = 28

@@ -14,11 +14,11 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
+from helisnake import dxl
 from helisnake.dxl import MODEL_NAMES, MODEL_RX28, PING, READ, WRITE, dxl_baud_value, dxl_bps, error_names
 from helisnake.errors import ConfigError, HelisnakeError
 from helisnake.link import BridgeClient, DxlStatus, ServoNoReply
 
-ADDR_MODEL, ADDR_ID, ADDR_BAUD, ADDR_CW_LIMIT, ADDR_TORQUE, ADDR_PRESENT_POSITION = 0, 3, 4, 6, 24, 36
 # The ROBOTIS baud table (value: nominal bit/s), fastest first; 34 is the factory setting.
 STANDARD_BAUDS = {1: 1_000_000, 3: 500_000, 4: 400_000, 7: 250_000, 9: 200_000,
                   16: 115_200, 34: 57_600, 103: 19_200, 207: 9_600}
@@ -148,7 +148,7 @@ def _need(link: BridgeClient, servo_id: int, baud: int | None) -> DxlStatus:
 
 def model_of(link: BridgeClient, servo_id: int, baud: int | None) -> tuple[int, int]:
     """(model number, firmware version)."""
-    data = read(link, servo_id, baud, ADDR_MODEL, 3)
+    data = read(link, servo_id, baud, dxl.MODEL, 3)
     return data[0] | data[1] << 8, data[2]
 
 
@@ -226,7 +226,7 @@ def cmd_set_id(link: BridgeClient, args: argparse.Namespace) -> int:
     if ping(link, new, baud) is not None:
         raise SetupError(f"id {new} is taken: another servo answers at it on {_where(link, baud)}; "
                          f"two servos with one id would garble every reply")
-    write(link, old, baud, ADDR_ID, bytes([new]), expect_reply=False)  # the reply comes from the new id
+    write(link, old, baud, dxl.ID, bytes([new]), expect_reply=False)  # the reply comes from the new id
     if ping(link, new, baud) is None:
         raise SetupError(f"servo {old} did not come back as id {new}; run `helisnake servo scan`")
     print(f"servo {old} is now id {new} (at {_where(link, baud)})")
@@ -236,7 +236,7 @@ def cmd_set_id(link: BridgeClient, args: argparse.Namespace) -> int:
 def cmd_baud(link: BridgeClient, args: argparse.Namespace) -> int:
     sid, baud, to = args.id, args.baud, args.to
     _need(link, sid, baud)
-    write(link, sid, baud, ADDR_BAUD, bytes([to]), expect_reply=False)  # it may answer at either rate
+    write(link, sid, baud, dxl.BAUD, bytes([to]), expect_reply=False)  # it may answer at either rate
     if ping(link, sid, to) is None:
         raise SetupError(f"servo {sid} does not answer at {_where(link, to)} after the change; "
                          f"run `helisnake servo scan`")
@@ -266,8 +266,8 @@ def cmd_joint_mode(link: BridgeClient, args: argparse.Namespace) -> int:
 
 
 def _set_limits(link: BridgeClient, sid: int, baud: int | None, cw: int, ccw: int, what: str) -> int:
-    write(link, sid, baud, ADDR_CW_LIMIT, cw.to_bytes(2, "little") + ccw.to_bytes(2, "little"))
-    back = read(link, sid, baud, ADDR_CW_LIMIT, 4)
+    write(link, sid, baud, dxl.CW_LIMIT, cw.to_bytes(2, "little") + ccw.to_bytes(2, "little"))
+    back = read(link, sid, baud, dxl.CW_LIMIT, 4)
     if (back[0] | back[1] << 8, back[2] | back[3] << 8) != (cw, ccw):
         raise SetupError(f"servo {sid}: angle limits read back as {back.hex(' ')}, not {cw}/{ccw}")
     print(f"servo {sid} is in {what}")
@@ -276,7 +276,7 @@ def _set_limits(link: BridgeClient, sid: int, baud: int | None, cw: int, ccw: in
 
 def cmd_calibrate(link: BridgeClient, args: argparse.Namespace) -> int:
     _need(link, args.id, args.baud)
-    data = read(link, args.id, args.baud, ADDR_PRESENT_POSITION, 2)
+    data = read(link, args.id, args.baud, dxl.PRESENT_POSITION, 2)
     pos = data[0] | data[1] << 8
     deg = (pos - 512) / UNITS_PER_DEG
     print(f"servo {args.id} present position {pos} = {deg:+.2f} deg from centre; with the joint held "
@@ -287,8 +287,8 @@ def cmd_calibrate(link: BridgeClient, args: argparse.Namespace) -> int:
 def cmd_torque(link: BridgeClient, args: argparse.Namespace) -> int:
     _need(link, args.id, args.baud)
     on = args.state == "on"
-    write(link, args.id, args.baud, ADDR_TORQUE, bytes([int(on)]))
-    if read(link, args.id, args.baud, ADDR_TORQUE, 1)[0] != int(on):
+    write(link, args.id, args.baud, dxl.TORQUE_ENABLE, bytes([int(on)]))
+    if read(link, args.id, args.baud, dxl.TORQUE_ENABLE, 1)[0] != int(on):
         raise SetupError(f"servo {args.id}: torque enable did not read back as {int(on)}")
     print(f"servo {args.id} torque {args.state}")
     if not on:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from helisnake.controller.health import HealthLimits, servo_fault
-from helisnake.dxl import MODEL_DX117, MODEL_NAMES, MODEL_RX28, READ
+from helisnake.dxl import CW_LIMIT, MODEL, MODEL_DX117, MODEL_NAMES, MODEL_RX28, READ
 from helisnake.link import ServoNoReply
 from helisnake.robot import AXES, Robot
 from helisnake.servo_map import goal_positions
@@ -43,8 +43,8 @@ def check_servos(link, robot: Robot, limits: HealthLimits, goal_angles: list[np.
         label = labels[index]
         want = MODEL_DX117 if index < n_j else MODEL_RX28
         try:
-            model_st = link.passthrough(sid, READ, bytes([0, 2]))
-            limit_st = link.passthrough(sid, READ, bytes([6, 4]))
+            model_st = link.passthrough(sid, READ, bytes([MODEL, 2]))
+            limit_st = link.passthrough(sid, READ, bytes([CW_LIMIT, 4]))
         except ServoNoReply as e:
             problems.append(f"{label}: {e}")
             continue
