@@ -239,10 +239,12 @@ class VirtualServo:
                 return ERR_RANGE
             if vmax is not None and value > vmax:
                 return ERR_RANGE
-        wheel = (self.model == MODEL_RX28 and int.from_bytes(image[CW_LIMIT:CW_LIMIT + 2], "little") == 0
-                 and int.from_bytes(image[CCW_LIMIT:CCW_LIMIT + 2], "little") == 0)
-        if MOVING_SPEED in touched and not wheel and int.from_bytes(image[32:34], "little") > 1023:
-            return ERR_RANGE
+        if MOVING_SPEED in touched and int.from_bytes(image[MOVING_SPEED:MOVING_SPEED + 2], "little") > 1023:
+            # only the written image's wheel mode (both angle limits 0) allows a direction bit
+            wheel = (self.model == MODEL_RX28 and int.from_bytes(image[CW_LIMIT:CW_LIMIT + 2], "little") == 0
+                     and int.from_bytes(image[CCW_LIMIT:CCW_LIMIT + 2], "little") == 0)
+            if not wheel:
+                return ERR_RANGE
         if image != self._t:
             self._steady = None
             self._t[:] = image
