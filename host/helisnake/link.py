@@ -171,6 +171,11 @@ class DxlStatus:
     packet: bytes
 
 
+def _reply_name(m: spec.MessageSpec) -> str:
+    """The message a request waits for: ACK, or its own reply message."""
+    return "ACK" if m.reply == "ack" else m.reply
+
+
 def _nack_text(msg_id: int, reason: int, detail: int) -> str:
     try:
         m = protocol.message_spec(msg_id)
@@ -507,8 +512,7 @@ class BridgeClient:
         m = protocol.message_spec(msg)
         if m.reply in ("none", "nack"):
             raise LinkError(f"{m.name} gets no reply; use send()")
-        reply = "ACK" if m.reply == "ack" else m.reply
-        return self._request(m.name, None, self._reply_time(reply) + extra, **fields)
+        return self._request(m.name, None, self._reply_time(_reply_name(m)) + extra, **fields)
 
     # ------------------------------------------------------------ internals
     def _need_session(self) -> Identity:
@@ -554,7 +558,7 @@ class BridgeClient:
     def _request(self, name: str, done: Callable[[protocol.Frame, protocol.Message], bool] | None,
                  timeout: float, **fields: Any) -> protocol.Message:
         m = protocol.message_spec(name)
-        reply = "ACK" if m.reply == "ack" else m.reply
+        reply = _reply_name(m)
         for _ in range(self.retries + 1):
             seq = self.send(name, **fields)
             reset = []
