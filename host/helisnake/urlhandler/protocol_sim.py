@@ -99,6 +99,8 @@ class Serial(SerialBase):
         try:
             if "servo_baud" in opts:
                 baud = num("servo_baud", 1, int)
+                if not 0 <= baud <= 254:
+                    raise SerialException(f"sim://: servo_baud={baud}: a Dynamixel baud value is 0..254")
             else:
                 baud = dxl_baud_value(num("baud", 57600.0 if kind == "factory" else 1e6))
         except ConfigError as e:
