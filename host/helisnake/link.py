@@ -458,7 +458,11 @@ class BridgeClient:
         bus baud). Returns the status packet, None when none is due (broadcast, or the
         status return level), ServoNoReply when the servo stays silent or garbles it."""
         bval = 0xFF if baud is None else baud
-        bps = dxl_bps(self.identity.bus_baud if (baud is None and self.identity) else (baud or 1))
+        if baud is not None:
+            bus_value = baud
+        else:   # the configured bus baud; before a handshake, the bridge's default
+            bus_value = self.identity.bus_baud if self.identity else spec.BUS_BAUD_DEFAULT
+        bps = dxl_bps(bus_value)
         reply_len = 6 + (params[1] if instruction == READ and len(params) == 2 else 0)
         bus_s = (6 + len(params) + reply_len) * BUS_BITS_PER_BYTE / bps * 1.25 + RETURN_DELAY_MAX_S
         m = self.request("PASSTHROUGH", extra=bus_s, baud=bval, id=servo_id,
