@@ -746,14 +746,7 @@ static uint8_t put_sync_header(hs_bridge_t *b, uint8_t kind, uint8_t addr, uint8
     const hs_config_t *c = &b->cfg;
     /* at most 25 slices of 5 bytes: HS_BUS_TX_MAX holds the largest */
     uint8_t dxl_len = (uint8_t)(count * (len_data + 1u) + 4u);
-    uint8_t *p = b->bus_tx;
-    p[0] = 0xFF;
-    p[1] = 0xFF;
-    p[2] = HS_DXL_BROADCAST;
-    p[3] = dxl_len;
-    p[4] = HS_DXL_SYNC_WRITE;
-    p[5] = addr;
-    p[6] = len_data;
+    hs_dxl_sync_header(b->bus_tx, dxl_len, addr, len_data);
     b->fill_kind = kind;
     b->fill_next = first;
     b->fill_end = n_servos(c);

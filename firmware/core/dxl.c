@@ -63,12 +63,7 @@ void hs_dxl_sync_begin(hs_dxl_sync_t *s, uint8_t *out, uint8_t max, uint8_t addr
     s->pos = 7;
     if (s->overflow)
         return;
-    out[0] = 0xFF;
-    out[1] = 0xFF;
-    out[2] = HS_DXL_BROADCAST;
-    out[4] = HS_DXL_SYNC_WRITE;
-    out[5] = addr;
-    out[6] = data_len;
+    hs_dxl_sync_header(out, 0, addr, data_len); /* len is set by hs_dxl_sync_end */
 }
 
 void hs_dxl_sync_add(hs_dxl_sync_t *s, uint8_t id, const uint8_t *data)

@@ -40,6 +40,18 @@ typedef struct {
 } hs_dxl_sync_t;
 
 void hs_dxl_sync_begin(hs_dxl_sync_t *s, uint8_t *out, uint8_t max, uint8_t addr, uint8_t data_len);
+/* The 7 header bytes of a broadcast SYNC_WRITE (FF FF FE len 83 addr L); one
+ * definition for the generic builder and the bridge's streamed packets. */
+static inline void hs_dxl_sync_header(uint8_t *out, uint8_t len, uint8_t addr, uint8_t data_len)
+{
+    out[0] = 0xFF;
+    out[1] = 0xFF;
+    out[2] = HS_DXL_BROADCAST;
+    out[3] = len;
+    out[4] = HS_DXL_SYNC_WRITE;
+    out[5] = addr;
+    out[6] = data_len;
+}
 void hs_dxl_sync_add(hs_dxl_sync_t *s, uint8_t id, const uint8_t *data);
 /* Returns the packet length; 0 if it did not fit or holds no servo. */
 uint8_t hs_dxl_sync_end(hs_dxl_sync_t *s);
