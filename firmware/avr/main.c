@@ -3,6 +3,7 @@
  * and sleeps when a whole pass found nothing to do. Nothing reaches the bus
  * until the core has something to send, i.e. until the host commands it. */
 #include <avr/interrupt.h>
+#include <string.h>
 #include <avr/wdt.h>
 
 #include "bootloader.h"
@@ -104,6 +105,82 @@ static uint16_t deadline_ms(const hs_bus_xfer_t *x)
     return (uint16_t)((us >> HS_BUS_DEADLINE_SHIFT) + 1u + HS_BUS_DEADLINE_SLACK_MS);
 }
 
+static bool pump_host_tx(void);
+
+/* deadline_ms() of the sweep's READ, which is the same one after another:
+ * kept for the last one asked (its 32-bit products cost a hundred cycles) */
+static uint16_t read_deadline_ms(const hs_bus_xfer_t *x)
+{
+    static uint32_t for_timeout = 0xFFFFFFFFul;
+    static uint8_t for_baud, for_len;
+    static uint16_t ms;
+    if (x->reply_timeout_us != for_timeout || x->baud != for_baud || x->len != for_len) {
+        ms = deadline_ms(x);
+        for_timeout = x->reply_timeout_us;
+        for_baud = x->baud;
+        for_len = x->len;
+    }
+    return ms;
+}
+
+static void start(const hs_bus_xfer_t *x, uint8_t ready)
+{
+    if (x->baud != uart_bus_baud())
+        uart_bus_set_baud(x->baud);
+    bus_state = x->expect_reply ? BUS_AWAITING_REPLY : BUS_SENDING;
+    bus_reply_len = x->reply_len;
+    bus_ms = 0;
+    uart_bus_send(x->bytes, x->len, ready, x->expect_reply ? x->reply_len : 0u, x->reply_timeout_us);
+}
+
+/* The sweep's turnaround: with a READ's whole reply in, the next READ (built
+ * while this one was on the wire) goes out first, as soon as the line has been
+ * idle for the guard, and the reply is taken after (hs_bridge_bus_ahead: the
+ * core is sure to start that READ next). This keeps the reply's checks and its
+ * TELEMETRY off the path between one reply and the next request, which sets
+ * the sweep's pace. Only at the bauds whose guard is waited out in place. True
+ * when it turned the bus round. */
+#define READ_REPLY_MAX 16u /* a telemetry READ's reply is 14 bytes */
+static bool turn_ahead(const uint8_t *bytes, uint8_t n)
+{
+    uint8_t ubrr = uart_bus_baud();
+    if (ubrr > GUARD_SPIN_MAX_UBRR)
+        return false;
+    if (bus_reply_len > READ_REPLY_MAX)
+        return false;
+    const hs_bus_xfer_t *ahead = hs_bridge_bus_ahead(&bridge, bytes, n);
+    if (!ahead || ahead->baud != ubrr)
+        return false;
+    /* Timer1 runs on as the reply timer until it expires (it then stops, and
+     * the line's idle time is no longer told): timed by it, no UART polled */
+    uint8_t guard = (uint8_t)guard_counts();
+    while (uart_bus_idle_counts() <= guard)
+        if (bus_timer_expired)
+            return false;
+    /* The reply is taken out of the ring first, so the ring is empty when the
+     * next READ starts and its reply lies in one run again (uart_bus_send). */
+    uint8_t reply[READ_REPLY_MAX];
+    uint8_t len = bus_reply_len; /* the READ's, whole in bytes[] (hs_bridge_bus_ahead) */
+    memcpy(reply, bytes, len);
+    uart_bus_rx_consume(len);
+    bus_timer_stop();
+    start(ahead, ahead->len);
+    hs_bridge_bus_take_ahead(&bridge, reply);
+    uint8_t ready;
+    const hs_bus_xfer_t *x = hs_bridge_bus_begin(&bridge, &ready);
+    if (x != &bridge.xfer || x->bytes != ahead->bytes) { /* not what the core promised: never seen */
+        uart_bus_abort();
+        if (x)
+            hs_bridge_bus_abort(&bridge);
+        begin_guard();
+        return true;
+    }
+    bus_deadline_ms = read_deadline_ms(x);
+    hs_bridge_bus_prepare(&bridge);
+    pump_host_tx(); /* the TELEMETRY just deferred, while the READ is on the wire */
+    return true;
+}
+
 static void pump_bus(uint8_t ms)
 {
     uint8_t framing, overruns;
@@ -122,6 +199,8 @@ static void pump_bus(uint8_t ms)
     while ((n = uart_bus_rx_peek(&bytes)) != 0) {
         if (bus_state == BUS_AWAITING_REPLY && uart_bus_rx_count() < bus_reply_len && !bus_timer_expired)
             break; /* partial */
+        if (bus_state == BUS_AWAITING_REPLY && turn_ahead(bytes, n))
+            return;
         /* Every byte goes to the core, which also drains strays; a whole
          * reply in one run is checked at once. */
         bool done;
@@ -165,20 +244,25 @@ static void pump_bus(uint8_t ms)
             hs_bridge_bus_sent(&bridge);
         return;
     }
-    if (x->baud != uart_bus_baud())
-        uart_bus_set_baud(x->baud);
-    bus_state = x->expect_reply ? BUS_AWAITING_REPLY : BUS_SENDING;
-    bus_reply_len = x->reply_len;
-    bus_ms = 0;
     /* The header leaves while the rest is built: at 1 Mbps a byte lasts 160
      * cycles and a servo slice takes a few tens to build, so the line never waits. */
-    uart_bus_send(x->bytes, x->len, ready, x->expect_reply ? x->reply_len : 0u, x->reply_timeout_us);
+    start(x, ready);
     while (ready < x->len) {
         ready = hs_bridge_bus_fill(&bridge);
         uart_bus_extend(ready);
     }
     bus_deadline_ms = deadline_ms(x); /* needed from the next pass on: off the latency path */
     hs_bridge_bus_prepare(&bridge);    /* the next READ, built while this one is on the wire */
+}
+
+/* A reply whose last byte has come while the pass was elsewhere: the next
+ * request waits on it, so the pass turns the bus round at once (between its
+ * stages) rather than at its next start, which was 60 us later on average in
+ * a telemetry sweep (firmware/sim/profile.py, the trace). */
+static inline void turn_round(void)
+{
+    if (bus_state == BUS_AWAITING_REPLY && uart_bus_rx_count() >= bus_reply_len)
+        pump_bus(0);
 }
 
 /* True when it moved bytes: room for another reply in the core's buffer. */
@@ -237,15 +321,18 @@ int main(void)
             uint8_t ms = tick_take_ms();
             pump_bus(ms);
             rangefinder_poll(&bridge, ms);
+            turn_round();
             if (ms) {
                 wdt_reset();
                 hs_bridge_tick_ms(&bridge, ms);
+                turn_round();
             }
             /* A read waits for room for its reply in the core's buffer, so
              * once bytes have moved on, the bus gets a second look (motion
              * keeps its place first in the pass for latency). */
             if (pump_host_tx() && bus_state == BUS_IDLE)
                 pump_bus(0);
+            turn_round();
             pump_config();
             if (bus_state == BUS_IDLE)
                 bootloader_poll();

@@ -237,6 +237,10 @@ static void advance(hs_bridge_t *b)
 
 void rangefinder_poll(hs_bridge_t *b, uint8_t elapsed_ms)
 {
+    /* the commonest pass, no tick and a wait running: what follows would
+     * change nothing (called on every pass of the main loop) */
+    if (!elapsed_ms && !in_flight && wait_ms)
+        return;
     since_ms = (uint16_t)(since_ms + elapsed_ms);
     if (absent_ms < RANGEFINDER_ABSENT_REPORT_MS)
         absent_ms = (uint16_t)(absent_ms + elapsed_ms);

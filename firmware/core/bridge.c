@@ -113,7 +113,10 @@ void hs_bridge_tick_ms(hs_bridge_t *b, uint16_t elapsed_ms)
         /* a new sweep: every selected servo once; one still unfinished is
          * not stacked up, its servos simply come next */
         b->telem_left = b->n_sweep;
-        t %= period;
+        /* t % period without the 32-bit division (400 cycles on the AVR):
+         * elapsed_ms is a tick or a few, far below a period */
+        while (t >= period)
+            t -= period;
     }
     b->telem_ms = (uint16_t)t;
 }
@@ -292,12 +295,16 @@ const hs_bus_xfer_t *hs_bridge_bus_next(hs_bridge_t *b)
 static void send_telemetry(hs_bridge_t *b, uint8_t flags, uint8_t error, const uint8_t *q)
 {
     uint8_t *p = hsb_defer(b, HS_MSG_TELEMETRY, HS_MAX_LEN_TELEMETRY);
-    p[0] = b->xfer_index;
-    p[1] = servo_id(b, b->xfer_index);
+    uint8_t index = b->xfer_index;
+    p[0] = index;
+    p[1] = servo_id(b, index);
     p[2] = flags;
     p[3] = error;
-    for (uint8_t i = 0; i < TELEMETRY_LEN; i++)
-        p[TELEMETRY_HEAD + i] = q ? q[i] : 0;
+    /* on the path from one reply to the next request: a block copy */
+    if (q)
+        memcpy(p + TELEMETRY_HEAD, q, TELEMETRY_LEN);
+    else
+        memset(p + TELEMETRY_HEAD, 0, TELEMETRY_LEN);
 }
 
 static void send_pt_reply(hs_bridge_t *b, uint8_t result, const hs_dxl_parser_t *p)
@@ -346,26 +353,31 @@ bool hs_bridge_bus_rx(hs_bridge_t *b, uint8_t byte)
 /* The whole reply of a READ in one run, the common case: checked in one pass
  * (header, id, length, checksum) instead of byte by byte through the parser.
  * Anything else goes through hs_bridge_bus_rx(), which resyncs and counts. */
-static bool whole_read_reply(hs_bridge_t *b, const uint8_t *p)
+static bool is_whole_read_reply(const hs_bridge_t *b, const uint8_t *p, uint8_t n)
 {
+    if (n < READ_REPLY_LEN || b->xfer_kind != HS_XFER_READ || b->bus_rx.pos != 0)
+        return false;
     if (p[0] != 0xFF || p[1] != 0xFF || p[2] != servo_id(b, b->xfer_index) || p[3] != TELEMETRY_LEN + 2u)
         return false;
     uint8_t sum = 0;
     for (uint8_t i = 2; i < READ_REPLY_LEN; i++)
         sum = (uint8_t)(sum + p[i]);
-    if (sum != 0xFF) /* ~(id + len + err + params) == chk */
-        return false;
+    return sum == 0xFF; /* ~(id + len + err + params) == chk */
+}
+
+static void take_whole_read_reply(hs_bridge_t *b, const uint8_t *p)
+{
     if (p[4])
         b->servo_errors++;
     send_telemetry(b, HS_TELEM_ANSWERED, p[4], p + 5);
     b->xfer_kind = HS_XFER_NONE;
-    return true;
 }
 
 uint8_t hs_bridge_bus_rx_buf(hs_bridge_t *b, const uint8_t *bytes, uint8_t n, bool *done)
 {
     *done = false;
-    if (n >= READ_REPLY_LEN && b->xfer_kind == HS_XFER_READ && b->bus_rx.pos == 0 && whole_read_reply(b, bytes)) {
+    if (is_whole_read_reply(b, bytes, n)) {
+        take_whole_read_reply(b, bytes);
         *done = true;
         return READ_REPLY_LEN;
     }
@@ -375,6 +387,33 @@ uint8_t hs_bridge_bus_rx_buf(hs_bridge_t *b, const uint8_t *bytes, uint8_t n, bo
             return i;
         }
     return n;
+}
+
+const hs_bus_xfer_t *hs_bridge_bus_ahead(hs_bridge_t *b, const uint8_t *bytes, uint8_t n)
+{
+    /* What hs_bridge_bus_rx_buf() then hs_bridge_bus_begin() would do, without
+     * doing it: the reply completes the READ (so the transaction ends), no
+     * motion or PASSTHROUGH comes first, a READ is built ahead, and the host
+     * buffer keeps room for its reply and a request's after the TELEMETRY this
+     * reply defers (counted on top of begin's own test, so begin is sure to
+     * agree). */
+    if (b->n_order || b->pt_pending || b->prep_index == HS_NO_READ || !is_whole_read_reply(b, bytes, n))
+        return 0;
+    if (!hsb_tx_room(b, (uint8_t)(HS_MAX_LEN_TELEMETRY + HS_REPLY_RESERVE + HS_FRAME_WIRE_LEN(HS_MAX_LEN_TELEMETRY))))
+        return 0;
+    hs_bus_xfer_t *x = &b->ahead;
+    x->bytes = b->read_tx[b->read_buf ^ 1u];
+    x->len = READ_LEN;
+    x->baud = b->cfg.bus_baud;
+    x->expect_reply = true;
+    x->reply_len = READ_REPLY_LEN;
+    x->reply_timeout_us = b->read_timeout_us;
+    return x;
+}
+
+void hs_bridge_bus_take_ahead(hs_bridge_t *b, const uint8_t *reply)
+{
+    take_whole_read_reply(b, reply);
 }
 
 void hs_bridge_bus_timeout(hs_bridge_t *b)

@@ -89,6 +89,18 @@ uint8_t hs_bridge_bus_fill(hs_bridge_t *b);
  * free; its turn is taken now. hs_bridge_bus_begin() starts it after any
  * motion or PASSTHROUGH that comes first. */
 void hs_bridge_bus_prepare(hs_bridge_t *b);
+/* Optional, the turnaround of a telemetry sweep: with the awaited reply in
+ * bytes[0..n) (not yet given to hs_bridge_bus_rx_buf), the READ that
+ * hs_bridge_bus_rx_buf() and then hs_bridge_bus_begin() are certain to start
+ * (complete: ready = len), or NULL when that is not certain. Changes nothing:
+ * the HAL may put it on the wire first, then hand the reply over
+ * (hs_bridge_bus_take_ahead) and call hs_bridge_bus_begin(), which returns
+ * it (the same bytes). */
+const hs_bus_xfer_t *hs_bridge_bus_ahead(hs_bridge_t *b, const uint8_t *bytes, uint8_t n);
+/* The reply hs_bridge_bus_ahead() was given (the same bytes, or a copy), taken
+ * as hs_bridge_bus_rx_buf() would (it ends the transaction), without checking
+ * it again. */
+void hs_bridge_bus_take_ahead(hs_bridge_t *b, const uint8_t *reply);
 bool hs_bridge_bus_rx(hs_bridge_t *b, uint8_t byte);      /* true when the awaited status packet is complete */
 /* Bytes in bulk: takes up to n and stops after the one that completed the
  * awaited packet (*done set); returns the count taken. A READ's whole reply

@@ -135,6 +135,7 @@ typedef struct {
 
     /* The transaction in flight. */
     hs_bus_xfer_t xfer;
+    hs_bus_xfer_t ahead;       /* hs_bridge_bus_ahead's answer */
     uint8_t bus_tx[HS_BUS_TX_MAX];
     uint8_t read_tx[2][8];     /* READ packets, HS_DXL_OVERHEAD + 2 bytes (a literal: the cffi cdef takes no inner [...]) */
     hs_dxl_parser_t bus_rx;

@@ -1,5 +1,7 @@
 #include "frame.h"
 
+#include <string.h>
+
 #include "crc16.h"
 
 #define MARK HS_FRAME_TRAILER_MARK
@@ -135,10 +137,12 @@ bool hs_frame_rx(hs_frame_decoder_t *d, uint8_t byte)
     return good;
 }
 
-/* COBS in one pass over pointers, the code byte's place kept open until its
- * block ends: a body is shorter than one COBS block (HS_MAX_BODY < 254), so a
- * block ends only at a zero or at the end. Then the CRC over the bytes as
- * sent. About 30 cycles a byte on the AVR, half of them the CRC. */
+/* The body's bytes are laid out after the first code byte's slot, then COBS
+ * is done in place (a zero becomes the step to the next one), then the CRC
+ * over the bytes as sent: a body is shorter than one COBS block
+ * (HS_MAX_BODY < 254), so a block ends only at a zero or at the end. About 35
+ * cycles a byte on the AVR, 21 of them the CRC (60 for the pointer-chasing
+ * two-part loop this replaced; firmware/sim/profile.py). */
 uint8_t hs_frame_encode(uint8_t seq, uint8_t msg_id, const uint8_t *payload, uint8_t len,
                         uint8_t *out, uint8_t max)
 {
@@ -146,30 +150,26 @@ uint8_t hs_frame_encode(uint8_t seq, uint8_t msg_id, const uint8_t *payload, uin
     /* body: one code byte more than seq, msg_id and the payload */
     if (len > HS_MAX_PAYLOAD || max < HS_FRAME_LEAD_DELIMITER + 1u + HS_FRAME_HEADER_LEN + len + tail)
         return 0;
-    uint8_t *body = out + HS_FRAME_LEAD_DELIMITER;
-    uint8_t *code = body, *q = body + 1;
-    uint8_t head[HS_FRAME_HEADER_LEN] = {seq, msg_id};
-    const uint8_t *src = head;
-    uint8_t left = HS_FRAME_HEADER_LEN;
-    for (uint8_t part = 0; part < 2; part++, src = payload, left = len) {
-        for (; left; left--) {
-            uint8_t c = *src++;
-            if (c) {
-                *q++ = c;
-            } else {
-                *code = (uint8_t)(q - code);
-                code = q++;
-            }
-        }
-    }
-    *code = (uint8_t)(q - code);
-    uint8_t n = (uint8_t)(q - body);
     if (HS_FRAME_LEAD_DELIMITER)
         out[0] = HS_FRAME_DELIMITER;
+    uint8_t *body = out + HS_FRAME_LEAD_DELIMITER;
+    body[1] = seq;
+    body[2] = msg_id;
+    memcpy(body + 1u + HS_FRAME_HEADER_LEN, payload, len);
+    const uint8_t n = (uint8_t)(1u + HS_FRAME_HEADER_LEN + len); /* COBS bytes */
+    uint8_t code = 0;
+    for (uint8_t k = 1; k < n; k++) {
+        if (!body[k]) {
+            body[code] = (uint8_t)(k - code);
+            code = k;
+        }
+    }
+    body[code] = (uint8_t)(n - code);
     uint16_t crc = hs_crc16(body, n);
-    body[n++] = (uint8_t)(MARK | (crc & 0x7Fu));
-    body[n++] = (uint8_t)(MARK | ((crc >> 7) & 0x7Fu));
-    body[n++] = (uint8_t)(MARK | (crc >> 14));
-    body[n++] = HS_FRAME_DELIMITER;
-    return (uint8_t)(n + HS_FRAME_LEAD_DELIMITER);
+    uint8_t *t = body + n;
+    t[0] = (uint8_t)(MARK | (crc & 0x7Fu));
+    t[1] = (uint8_t)(MARK | ((crc >> 7) & 0x7Fu));
+    t[2] = (uint8_t)(MARK | (crc >> 14));
+    t[3] = HS_FRAME_DELIMITER;
+    return (uint8_t)(HS_FRAME_LEAD_DELIMITER + n + tail);
 }

@@ -108,6 +108,11 @@ struct hs_sim {
     avr_io_write_t eecr_write; /* simavr's EEPROM control handler, wrapped (hs_sim_eeprom_write_us) */
     void *eecr_param;
     uint32_t ee_write_us;
+    uint32_t *prof;      /* hs_sim_profile: cycles per flash word, or NULL */
+    uint32_t prof_words;
+    uint64_t prof_asleep;
+    uint32_t *trace;     /* hs_sim_trace: (cycle low word, pc) pairs, or NULL */
+    uint32_t trace_cap, trace_n;
     char error[320];
 };
 
@@ -574,6 +579,24 @@ const char *hs_sim_error(const hs_sim_t *s) { return s->error; }
 uint32_t hs_sim_resets(const hs_sim_t *s) { return s->resets; }
 uint32_t hs_sim_pc(const hs_sim_t *s) { return s->avr->pc; }
 
+void hs_sim_profile(hs_sim_t *s, uint32_t *cycles_per_word, uint32_t words)
+{
+    s->prof = cycles_per_word;
+    s->prof_words = cycles_per_word ? words : 0u;
+    s->prof_asleep = 0;
+}
+
+uint64_t hs_sim_profile_asleep(const hs_sim_t *s) { return s->prof_asleep; }
+
+void hs_sim_trace(hs_sim_t *s, uint32_t *pairs, uint32_t cap)
+{
+    s->trace = pairs;
+    s->trace_cap = pairs ? cap : 0u;
+    s->trace_n = 0;
+}
+
+uint32_t hs_sim_trace_count(const hs_sim_t *s) { return s->trace_n; }
+
 
 /* simavr stores an EEPROM cell at once and EEWE never reads busy; the chip
  * keeps EEWE set for its write time (8.5 ms). With a write time set, EEWE
@@ -668,7 +691,28 @@ int hs_sim_run(hs_sim_t *s, uint64_t until_cycle, uint32_t stop_mask)
     for (;;) {
         if (sim_now(s) >= until_cycle)
             return HS_STOP_LIMIT;
-        int state = avr_run(s->avr);
+        int state;
+        if (s->trace && s->trace_n < s->trace_cap) {
+            s->trace[2u * s->trace_n] = (uint32_t)sim_now(s);
+            s->trace[2u * s->trace_n + 1u] = s->avr->pc;
+            s->trace_n++;
+        }
+        if (s->prof) {
+            avr_flashaddr_t pc = s->avr->pc;
+            avr_cycle_count_t c0 = s->avr->cycle;
+            int asleep = s->avr->state == cpu_Sleeping;
+            state = avr_run(s->avr);
+            if (s->avr->cycle > c0) {
+                uint32_t d = (uint32_t)(s->avr->cycle - c0);
+                /* SLEEP sleeps within its own step */
+                if (asleep || s->avr->state == cpu_Sleeping)
+                    s->prof_asleep += d;
+                else if (pc / 2u < s->prof_words)
+                    s->prof[pc / 2u] += d;
+            }
+        } else {
+            state = avr_run(s->avr);
+        }
         if (s->need_rearm) {
             sim_now(s);
             rearm(s);

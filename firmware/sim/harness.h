@@ -105,6 +105,19 @@ int hs_sim_eeprom_read(hs_sim_t *s, uint16_t addr, uint8_t *out, int n);
 
 uint32_t hs_sim_pc(const hs_sim_t *s);
 
+/* Cycle profile: while cycles_per_word is set, each instruction's cycles
+ * (with any interrupt entry that followed it) are added to the flash word it
+ * ran from, cycles_per_word[pc / 2] for words below `words`; cycles spent
+ * asleep go to hs_sim_profile_asleep() instead. NULL stops it. The caller
+ * owns the buffer. */
+void hs_sim_profile(hs_sim_t *s, uint32_t *cycles_per_word, uint32_t words);
+uint64_t hs_sim_profile_asleep(const hs_sim_t *s);
+/* Instruction trace: while pairs is set, each step's (cycle, low 32 bits;
+ * pc, bytes) is stored until cap pairs are held; hs_sim_trace_count() says
+ * how many. NULL stops it. */
+void hs_sim_trace(hs_sim_t *s, uint32_t *pairs, uint32_t cap);
+uint32_t hs_sim_trace_count(const hs_sim_t *s);
+
 /* The VL53L1X on the TWI (address 0x29), absent until fitted. present 0: its
  * address is not acknowledged (unplugged); garbage: it answers with a wrong
  * model id. measure: one result while the firmware has it ranging (returns 0
