@@ -123,7 +123,7 @@ static uint16_t read_deadline_ms(const hs_bus_xfer_t *x)
     return ms;
 }
 
-static void start(const hs_bus_xfer_t *x, uint8_t ready)
+static inline void start(const hs_bus_xfer_t *x, uint8_t ready)
 {
     if (x->baud != uart_bus_baud())
         uart_bus_set_baud(x->baud);
@@ -181,12 +181,17 @@ static bool turn_ahead(const uint8_t *bytes, uint8_t n)
     return true;
 }
 
-static void pump_bus(uint8_t ms)
+/* The bus receiver's error counts, to the core: off the motion latency path. */
+static void take_bus_errors(void)
 {
     uint8_t framing, overruns;
     uart_bus_take_errors(&framing, &overruns);
     if (framing | overruns)
         hs_bridge_note_bus_errors(&bridge, framing, overruns);
+}
+
+static void pump_bus(uint8_t ms)
+{
     if (bus_state == BUS_SENDING && uart_bus_take_sent()) {
         hs_bridge_bus_sent(&bridge);
         bus_state = BUS_IDLE;
@@ -231,12 +236,16 @@ static void pump_bus(uint8_t ms)
             begin_guard();
         }
     }
-    if (bus_state != BUS_IDLE)
+    if (bus_state != BUS_IDLE) {
+        take_bus_errors();
         return;
+    }
     uint8_t ready;
     const hs_bus_xfer_t *x = hs_bridge_bus_begin(&bridge, &ready);
-    if (!x)
+    if (!x) {
+        take_bus_errors();
         return;
+    }
     if (x->len == 0) { /* nothing to put on the wire: finish without touching the bus */
         if (x->expect_reply)
             hs_bridge_bus_timeout(&bridge);
@@ -253,6 +262,7 @@ static void pump_bus(uint8_t ms)
     }
     bus_deadline_ms = deadline_ms(x); /* needed from the next pass on: off the latency path */
     hs_bridge_bus_prepare(&bridge);    /* the next READ, built while this one is on the wire */
+    take_bus_errors();
 }
 
 /* A reply whose last byte has come while the pass was elsewhere: the next

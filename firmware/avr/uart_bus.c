@@ -23,8 +23,11 @@
 #if RX_SIZE > 128u || (RX_SIZE & (RX_SIZE - 1u))
 #error "HS_BUS_RX_RING must be a power of two up to 128"
 #endif
-static uint8_t rx_buf[RX_SIZE];
-static volatile uint8_t rx_head, rx_tail;
+uint8_t uart_bus_rx_buf[RX_SIZE];
+volatile uint8_t uart_bus_rx_head, uart_bus_rx_tail;
+#define rx_buf uart_bus_rx_buf
+#define rx_head uart_bus_rx_head
+#define rx_tail uart_bus_rx_tail
 /* Free-running counts written only by the RX ISR; the main loop takes differences. */
 static volatile uint8_t rx_framing, rx_overruns;
 static uint8_t rx_framing_seen, rx_overruns_seen;
@@ -32,7 +35,9 @@ static uint8_t rx_framing_seen, rx_overruns_seen;
  * main loop is woken: the expected reply's length, so a reply costs one pass
  * instead of one per byte; every byte beyond it (a stray, a longer packet)
  * wakes it too. A shorter reply is handled at the timeout's pass. */
-static volatile uint8_t rx_count, rx_wake_at = 1;
+volatile uint8_t uart_bus_rx_n;
+#define rx_count uart_bus_rx_n
+static volatile uint8_t rx_wake_at = 1;
 /* Timer1's low byte when the newest byte was stored: the reply timer runs
  * from the request's TXC, so the loop can tell how long the line has been
  * idle since a reply's last byte (uart_bus_idle_counts). */
@@ -394,26 +399,4 @@ void uart_bus_abort(void)
 uint8_t uart_bus_idle_counts(void)
 {
     return (uint8_t)(TCNT1L - rx_last_t);
-}
-
-uint8_t uart_bus_rx_count(void)
-{
-    return rx_count;
-}
-
-uint8_t uart_bus_rx_peek(const uint8_t **bytes)
-{
-    uint8_t tail = rx_tail;
-    uint8_t n = (uint8_t)(rx_head - tail);
-    uint8_t at = tail & (RX_SIZE - 1u);
-    uint8_t to_end = (uint8_t)(RX_SIZE - at);
-    BARRIER(); /* the bytes after the index that published them */
-    *bytes = &rx_buf[at];
-    return n < to_end ? n : to_end;
-}
-
-void uart_bus_rx_consume(uint8_t n)
-{
-    BARRIER(); /* done with the bytes before handing their slots back */
-    rx_tail = (uint8_t)(rx_tail + n);
 }

@@ -11,6 +11,9 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "config.h"
+#include "uart_ring.h"
+
 void uart_bus_init(void);
 /* Only while no transmission is in progress. */
 void uart_bus_set_baud(uint8_t dxl_baud);
@@ -28,16 +31,22 @@ void uart_bus_send(const uint8_t *bytes, uint8_t len, uint8_t ready, uint8_t rep
 void uart_bus_extend(uint8_t ready);
 /* True once after a no-reply transmission's last stop bit left. */
 bool uart_bus_take_sent(void);
+/* The receive ring (uart_ring.h), written by the RX interrupt. */
+extern uint8_t uart_bus_rx_buf[HS_BUS_RX_RING];
+extern volatile uint8_t uart_bus_rx_head, uart_bus_rx_tail, uart_bus_rx_n;
 /* The received bytes that lie contiguous in the ring (both parts come in
  * turn when it wraps); the count, 0 when none. Hand them back with consume. */
-uint8_t uart_bus_rx_peek(const uint8_t **bytes);
+static inline uint8_t uart_bus_rx_peek(const uint8_t **bytes)
+{
+    return uart_ring_peek(uart_bus_rx_buf, HS_BUS_RX_RING, &uart_bus_rx_head, &uart_bus_rx_tail, bytes);
+}
 /* Reply-timer counts (bus_timer.h) since the newest byte was received, while
  * the reply timer runs (up to 255; the true idle time is at least one count
  * less). */
 uint8_t uart_bus_idle_counts(void);
 /* Bytes received since the last uart_bus_send() (saturates at 255). */
-uint8_t uart_bus_rx_count(void);
-void uart_bus_rx_consume(uint8_t n);
+static inline uint8_t uart_bus_rx_count(void) { return uart_bus_rx_n; }
+static inline void uart_bus_rx_consume(uint8_t n) { uart_ring_consume(&uart_bus_rx_tail, n); }
 /* Bytes dropped for a framing error, and bytes lost to an overrun (DOR1 or
  * a full ring), since the previous call. */
 void uart_bus_take_errors(uint8_t *framing, uint8_t *overruns);

@@ -48,8 +48,11 @@
 #if RX_SIZE > 128u || (RX_SIZE & (RX_SIZE - 1u)) || TX_SIZE > 128u || (TX_SIZE & (TX_SIZE - 1u))
 #error "host rings must be powers of two up to 128"
 #endif
-static uint8_t rx_buf[RX_SIZE];
-static volatile uint8_t rx_head, rx_tail;
+uint8_t uart_host_rx_buf[RX_SIZE];
+volatile uint8_t uart_host_rx_head, uart_host_rx_tail;
+#define rx_buf uart_host_rx_buf
+#define rx_head uart_host_rx_head
+#define rx_tail uart_host_rx_tail
 static volatile uint8_t rx_overruns;
 static uint8_t rx_overruns_seen;
 static uint8_t tx_buf[TX_SIZE];
@@ -158,23 +161,6 @@ void uart_host_init(void)
     UCSR0C = (uint8_t)((1u << UCSZ01) | (1u << UCSZ00)); /* 8N1, asynchronous */
     UBRR0L = (uint8_t)HOST_UBRR;
     UCSR0B = (uint8_t)((1u << RXCIE0) | (1u << RXEN0) | (1u << TXEN0));
-}
-
-uint8_t uart_host_rx_peek(const uint8_t **bytes)
-{
-    uint8_t tail = rx_tail;
-    uint8_t n = (uint8_t)(rx_head - tail);
-    uint8_t at = tail & (RX_SIZE - 1u);
-    uint8_t to_end = (uint8_t)(RX_SIZE - at);
-    BARRIER(); /* the bytes after the index that published them */
-    *bytes = &rx_buf[at];
-    return n < to_end ? n : to_end;
-}
-
-void uart_host_rx_consume(uint8_t n)
-{
-    BARRIER(); /* done with the bytes before handing their slots back */
-    rx_tail = (uint8_t)(rx_tail + n);
 }
 
 uint8_t uart_host_take_overruns(void)

@@ -7,12 +7,21 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "config.h"
+#include "uart_ring.h"
+
 void uart_host_init(void);
+/* The receive ring (uart_ring.h), written by the RX interrupt. */
+extern uint8_t uart_host_rx_buf[HS_HOST_RX_RING];
+extern volatile uint8_t uart_host_rx_head, uart_host_rx_tail;
 /* Received bytes in place: *bytes points at the oldest; returns how many
  * follow it contiguously (the ring may hold more past its end). */
-uint8_t uart_host_rx_peek(const uint8_t **bytes);
+static inline uint8_t uart_host_rx_peek(const uint8_t **bytes)
+{
+    return uart_ring_peek(uart_host_rx_buf, HS_HOST_RX_RING, &uart_host_rx_head, &uart_host_rx_tail, bytes);
+}
 /* Frees the n oldest received bytes (after uart_host_rx_peek). */
-void uart_host_rx_consume(uint8_t n);
+static inline void uart_host_rx_consume(uint8_t n) { uart_ring_consume(&uart_host_rx_tail, n); }
 /* Receive overruns (ring full or hardware DOR) since the previous call. */
 uint8_t uart_host_take_overruns(void);
 /* Contiguous free space in the TX ring: *out points at it; returns its size. */

@@ -55,7 +55,23 @@ const uint8_t hs_crc16_table[512] HS_CRC16_TABLE_ATTR = {
 uint16_t hs_crc16(const uint8_t *data, uint16_t len)
 {
     uint16_t crc = 0xFFFFu;
-    while (len--)
-        crc = hs_crc16_update(crc, *data++);
+    while (len--) {
+        uint8_t i = (uint8_t)((uint8_t)(crc >> 8) ^ *data++);
+        uint8_t hi, lo;
+#if defined(__AVR__)
+        __asm__("mov r30, %[i]\n\t"
+                "ldi r31, hi8(%[t])\n\t"
+                "lpm %[hi], Z\n\t"
+                "inc r31\n\t"
+                "lpm %[lo], Z"
+                : [hi] "=r"(hi), [lo] "=r"(lo)
+                : [i] "r"(i), [t] "i"(hs_crc16_table)
+                : "r30", "r31");
+#else
+        hi = hs_crc16_table[i];
+        lo = hs_crc16_table[256u + i];
+#endif
+        crc = (uint16_t)((uint16_t)((uint8_t)(hi ^ (uint8_t)crc) << 8) | lo);
+    }
     return crc;
 }

@@ -24,10 +24,15 @@ static void clear_motion(hs_bridge_t *b)
 /* One speed for every wheel: DRIVE, and the failsafe's and HOLD's stop. */
 uint8_t hsb_all_wheels(hs_bridge_t *b, uint16_t speed)
 {
+    /* on the DRIVE latency path: the mask built with the stores, no
+     * variable shift (a loop on the AVR) */
     uint16_t *w = b->wheel_speed;
-    for (uint8_t i = b->cfg.n_wheels; i; i--)
+    uint8_t mask = 0;
+    for (uint8_t i = b->cfg.n_wheels; i; i--) {
         *w++ = speed;
-    return (uint8_t)((1u << b->cfg.n_wheels) - 1u);
+        mask = (uint8_t)((mask << 1) | 1u);
+    }
+    return mask;
 }
 
 void hsb_stop_wheels(hs_bridge_t *b)
