@@ -65,9 +65,12 @@ def report():
     print(f"  (written to {OUT.relative_to(ROOT)})")
 
 
+@pytest.mark.parametrize("host_baud", [115200, HOST_BAUD_DEFAULT, 1000000])
 @pytest.mark.parametrize("msg", ["DRIVE", "UPDATE", "HOLD"])
-def test_bridge_latency(msg):
-    board, host = session(115200)
+def test_bridge_latency(msg, host_baud):
+    """A motion frame's last byte in to the first bus byte out; the target
+    (<= 100 us, SPEC.md) is at host 115200, the other rates are reported."""
+    board, host = session(host_baud)
     lat = []
     for k in range(20):
         board.run_for(0.0003 * k + 0.01)          # vary the phase against the 1 ms tick
@@ -81,9 +84,10 @@ def test_bridge_latency(msg):
         board.run_for(0.005)
         host.poll()
     board.close()
-    FIGURES[f"latency_{msg}_us"] = {"min": round(min(lat), 2), "mean": round(sum(lat) / len(lat), 2),
-                                    "max": round(max(lat), 2), "target": 100,
-                                    "meets_target": max(lat) <= 100.0}
+    key = f"latency_{msg}_us" + ("" if host_baud == 115200 else f"_host_{host_baud}")
+    FIGURES[key] = {"min": round(min(lat), 2), "mean": round(sum(lat) / len(lat), 2), "max": round(max(lat), 2),
+                    "target": 100 if host_baud == 115200 else None,
+                    "meets_target": max(lat) <= 100.0 if host_baud == 115200 else None}
 
 
 @pytest.mark.parametrize("host_baud", [115200, 500000, 1000000])
@@ -158,13 +162,16 @@ def busy_for(board, host, send, settle: float = 0.004) -> int:
     return busy - idle
 
 
+@pytest.mark.parametrize("host_baud", [HOST_BAUD_DEFAULT, 1000000])
 @pytest.mark.parametrize("what", ["READ", "UPDATE"])
-def test_cycles_per_transaction(what):
+def test_cycles_per_transaction(what, host_baud):
     """CPU cycles one transaction costs, everything included: host bytes in
     (interrupts, decoder), dispatch, the bus packet out (interrupts), for a
-    READ the reply in and its TELEMETRY out. Targets (issue 21): READ <= 3000,
-    UPDATE <= 19000."""
-    board, host = session(HOST_BAUD_DEFAULT)
+    READ the reply in and its TELEMETRY out. Targets (issue 21, whose figures
+    were taken at host 1 Mbit/s): READ <= 3000, UPDATE <= 19000. The sweep's
+    own READ (no host frame in) is bench/test_bench_telemetry.py's
+    busy_cycles_per_read."""
+    board, host = session(host_baud)
     costs = []
     for k in range(12):
         if what == "READ":
@@ -175,6 +182,6 @@ def test_cycles_per_transaction(what):
     costs.sort()
     median = costs[len(costs) // 2]
     target = {"READ": 3000, "UPDATE": 19000}[what]
-    FIGURES[f"cycles_per_{what}"] = {"median": median, "min": costs[0], "max": costs[-1], "target": target,
+    FIGURES[f"cycles_per_{what}_host_{host_baud}"] = {"median": median, "min": costs[0], "max": costs[-1], "target": target,
                                      "meets_target": median <= target}
     assert median > 0

@@ -78,7 +78,10 @@ def test_bridge_sweep(host_baud):
     f["share_of_wire_limit"] = round(f["min_hz"] / limit, 3)
     f["host_line_max_servo_hz_11bit"] = round(host_baud / 11 / 20 / 25, 1)
     f["meets_target"] = f["min_hz"] >= 100 and f["min_hz"] / limit >= 0.6 if host_baud == 1000000 else None
-    FIGURES[f"bridge_host_{host_baud}"] = {k: round(v, 1) if isinstance(v, float) else v for k, v in f.items()}
+    # issue 21: a sweep READ <= 3000 cycles of CPU (the BUSY pin, DRIVE's share in)
+    f["read_cycles_target"] = 3000
+    FIGURES[f"bridge_host_{host_baud}"] = {k: round(v, 3) if k.startswith("share") else round(v, 1) if isinstance(v, float)
+                                           else v for k, v in f.items()}
     assert f["drive_packets_hz"] >= 99.0 and f["unanswered"] == 0 and f["tx_dropped"] == 0
 
 

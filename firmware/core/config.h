@@ -27,6 +27,21 @@
 /* UART0 rings in the HAL (powers of two, at most 128: 8-bit indices). */
 #define HS_HOST_RX_RING 128u
 #define HS_HOST_TX_RING 128u
+/* Host bytes the receive interrupt lets gather before it wakes the main
+ * loop, a frame delimiter aside (which always wakes it: a frame is complete).
+ * Above 115200 bit/s the decoder then takes runs of bytes instead of one a
+ * wake, whose pass and call cost several times the byte (a 60-byte UPDATE
+ * frame at 1 Mbit/s: firmware/sim/profile.py); the frame's last bytes are
+ * decoded after its delimiter, at most HS_HOST_RX_WAKE_BYTES - 1 of them
+ * (about 2.5 us each), which SPEC.md's latency bound counts. At 115200 and
+ * below every byte wakes it: the motion latency bound (100 us) is there. The
+ * 1 kHz tick wakes the loop too, so bytes never wait longer than 1 ms. */
+#if HS_HOST_BAUD > 115200UL && HS_HOST_BAUD < 1000000UL
+#define HS_HOST_RX_WAKE_BYTES 4u
+#else
+#define HS_HOST_RX_WAKE_BYTES 1u
+#endif
+
 /* The core's buffer of encoded frames for the host: one largest frame
  * (HS_MAX_WIRE, 88 B) plus room for the ACK and TELEMETRY around it. */
 #define HS_HOST_TX_SIZE 160u

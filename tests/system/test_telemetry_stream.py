@@ -1,9 +1,9 @@
 """Telemetry streaming on the real ELF under simavr (issue 10): a configured
 sweep of all 25 servos (position, speed, load, voltage, temperature) streamed
 unasked while DRIVE streams at 100 Hz, at host 1 Mbit/s. Issue 21's target is
->= 100 Hz per servo; the firmware reaches about 96 Hz under simavr (whose 11-bit
+>= 100 Hz per servo; the firmware reaches about 108 Hz under simavr (whose 11-bit
 bytes make the bus 10 % slower than the wire), at the shortest period the CONFIG
-rule accepts. This test holds 90 Hz with every DRIVE and every reply, and
+rule accepts. This test holds 100 Hz with every DRIVE and every reply, and
 bench/test_bench_telemetry.py reports the rates."""
 from __future__ import annotations
 
@@ -42,11 +42,12 @@ def stream(elf: Path, host_baud: int, period_ms: int, seconds: float = 0.5) -> d
         host.wait_for("ACK")
         board.run_for(0.05)
         host.take("TELEMETRY")
-        t0, first = board.cycle, len(board.bus_tx)
+        t0, first, busy0 = board.cycle, len(board.bus_tx), board.busy_cycles()
         for k in range(int(seconds * 100)):
             host.send("DRIVE", speed=100 + k % 50)
             board.run_for(0.01)
         elapsed = board.seconds(board.cycle - t0)
+        busy = board.busy_cycles() - busy0
         tele = host.take("TELEMETRY")
         drives = [p for p in split_packets(bytes(b.byte for b in board.bus_tx[first:]))
                   if p[4] == 0x83 and p[5] == 32]
@@ -56,7 +57,10 @@ def stream(elf: Path, host_baud: int, period_ms: int, seconds: float = 0.5) -> d
     for m in tele:
         if m.flags & TelemetryFlags.ANSWERED:
             per_servo[m.index] += 1
-    return {"min_hz": min(per_servo.values()) / elapsed, "mean_hz": sum(per_servo.values()) / 25 / elapsed,
+    answered = sum(per_servo.values())
+    return {"min_hz": min(per_servo.values()) / elapsed, "mean_hz": answered / 25 / elapsed,
+            # the BUSY pin's cycles (DRIVE's share included) per answered READ
+            "busy_cycles_per_read": round(busy / max(1, answered)),
             "drive_packets_hz": len(drives) / elapsed, "unanswered": sum(1 for m in tele if not m.flags & 1),
             "tx_dropped": st.tx_dropped, "servo_timeouts": st.servo_timeouts}
 
@@ -69,6 +73,6 @@ def elf_1m(tmp_path_factory) -> Path:
 def test_every_servo_streams_while_drive_streams_at_100_hz_at_host_1m(elf_1m):
     f = stream(elf_1m, 1_000_000, period_ms=7)        # the shortest the CONFIG rule accepts: the bus's pace
     print(f"\nhost 1 Mbit/s, sweep 7 ms: {f}")
-    assert f["min_hz"] >= 90.0                          # every servo at the firmware's pace
+    assert f["min_hz"] >= 100.0                         # issue 21's target, every servo
     assert f["drive_packets_hz"] >= 99.0                # and every DRIVE went out
     assert f["unanswered"] == 0 and f["servo_timeouts"] == 0 and f["tx_dropped"] == 0
