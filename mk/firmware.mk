@@ -32,7 +32,7 @@ FW_CFLAGS := $(FW_MCU) -DF_CPU=16000000UL -DHS_HOST_BAUD=$(HOST_BAUD)UL \
   -fstack-usage -MMD -MP -Ifirmware/core -Ifirmware/avr -Ifirmware/boot \
   $(if $(strip $(FW_VERSION_PATCH)),-DHS_FW_VERSION_PATCH=$(strip $(FW_VERSION_PATCH)))
 # The stack starts below the bootloader's request word (firmware/boot/boot_layout.h).
-FW_LDFLAGS := $(FW_MCU) -Wl,--gc-sections -Wl,-Map=$(FW_BUILD)/helisnake.map -Wl,--defsym=__stack=0x8010FD
+FW_LDFLAGS := $(FW_MCU) -Wl,--gc-sections -Wl,-Map=$(FW_BUILD)/helisnake.map -Wl,--defsym=__stack=0x8010F5
 
 # Budgets: flash <= 32 KB, static SRAM <= 2 KB; the ATmega128 has 4 KB SRAM.
 FW_FLASH_MAX := 32768

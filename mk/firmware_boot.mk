@@ -14,7 +14,7 @@ BOOT_OBJS := $(patsubst firmware/boot/%.c,$(BOOT_BUILD)/obj/%.o,$(BOOT_SRCS))
 # and HS_STACK_TOP (0x800000 is the linker's SRAM offset); a test checks them.
 BOOT_START := 0x1F000
 BOOT_ID_ADDR := 0x1FFF8
-BOOT_STACK := -Wl,--defsym=__stack=0x8010FD
+BOOT_STACK := -Wl,--defsym=__stack=0x8010F5
 BOOT_CFLAGS := $(FW_MCU) -DF_CPU=16000000UL -DHS_HOST_BAUD=$(HOST_BAUD)UL \
   -Os -std=c99 -Wall -Wextra -Werror -ffunction-sections -fdata-sections -MMD -MP -Ifirmware/boot
 BOOT_LDFLAGS := $(FW_MCU) -Wl,--gc-sections -Wl,--section-start=.text=$(BOOT_START) \

@@ -58,6 +58,24 @@ bool boot_app_valid(void)
     return crc_of_app(len) == crc;
 }
 
+bool boot_app_checked(void)
+{
+    const volatile uint8_t *w = (const volatile uint8_t *)HS_BOOT_CHECKED_ADDR;
+    if (pgm_read_word_far(HS_APP_RECORD + 6u) != HS_APP_MAGIC)
+        return false;
+    for (uint8_t i = 0; i < 8u; i++)
+        if (w[i] != pgm_read_byte_far(HS_APP_RECORD + i))
+            return false;
+    return true;
+}
+
+void boot_app_mark(bool checked)
+{
+    volatile uint8_t *w = (volatile uint8_t *)HS_BOOT_CHECKED_ADDR;
+    for (uint8_t i = 0; i < 8u; i++)
+        w[i] = checked ? pgm_read_byte_far(HS_APP_RECORD + i) : 0u;
+}
+
 void boot_app_start(void)
 {
     RAMPZ = 0; /* as after a reset: the check's ELPMs leave it set */

@@ -37,6 +37,16 @@
  * clears it as it reads it. */
 #define HS_BOOT_REQUEST_ADDR 0x10FEu
 #define HS_BOOT_REQUEST_MAGIC 0xB007u
-#define HS_STACK_TOP 0x10FDu
+
+/* The checked word, the 8 bytes below the request word: a copy of the
+ * application's record, left by the bootloader once the CRC check passed and
+ * cleared before it serves avrdude. After a watchdog, reset-pin or brown-out
+ * reset (SRAM kept; not after a power-on, MCUCSR PORF) a copy equal to the
+ * record in flash stands for the check: flash changes only through this
+ * bootloader (the lock bits) or an ISP chip erase, which blanks the record,
+ * so the application restarts at once and the boot stop is not delayed by
+ * the check (1.4 ms per KB of application). */
+#define HS_BOOT_CHECKED_ADDR 0x10F6u
+#define HS_STACK_TOP 0x10F5u
 
 #endif

@@ -23,10 +23,18 @@ int main(void)
     wdt_enable(WDTO_500MS);
     volatile uint16_t *request = (volatile uint16_t *)HS_BOOT_REQUEST_ADDR;
     /* MCUCSR is left for the application, which reports it (reset STATUS). */
-    bool asked = *request == HS_BOOT_REQUEST_MAGIC && (MCUCSR & (1u << WDRF));
+    uint8_t cause = MCUCSR;
+    bool asked = *request == HS_BOOT_REQUEST_MAGIC && (cause & (1u << WDRF));
     *request = 0;
-    if (!asked && boot_app_valid())
-        boot_app_start();
+    if (!asked) {
+        /* A reset that kept SRAM, after this image's check: it stands
+         * (boot_layout.h). Otherwise the whole check, remembered. */
+        if ((cause && !(cause & (1u << PORF)) && boot_app_checked()) || boot_app_valid()) {
+            boot_app_mark(true);
+            boot_app_start();
+        }
+    }
+    boot_app_mark(false); /* flash may change from here on */
 
     boot_uart_init();
     stk500v2_serve();

@@ -11,7 +11,8 @@
  * 1: avrdude's timeouts are wall-clock seconds, and the polled bootloader would
  * otherwise spin a core). Prints "ready" on stdout once the pty is up, and on
  * stderr "reset" at every reset and "application" whenever the bootloader
- * starts the application, with the simulated time.
+ * starts the application, with the simulated time. SIGUSR1 pulls the reset
+ * pin: the core and its I/O reset, SRAM kept, MCUCSR EXTRF, as the chip.
  *
  * The firmware's other harness (harness.c, simavr://) runs the application
  * alone without a pty; this one is separate so neither constrains the other. */
@@ -41,7 +42,9 @@
 #define CYCLES_PER_BYTE (11u * F_CPU / HOST_BAUD)
 #define SLICE 16000u /* cycles between pty polls and pacing: 1 ms */
 
-static volatile sig_atomic_t stop;
+static volatile sig_atomic_t stop, pin_reset;
+#define MCUCSR_DATA_ADDR 0x54 /* ATmega128 MCUCSR: I/O 0x34 */
+#define MCUCSR_EXTRF 0x02
 static uint8_t out[8192];
 static unsigned out_head, out_tail; /* bytes from UART0 TX waiting for the pty */
 
@@ -49,6 +52,12 @@ static void on_signal(int sig)
 {
     (void)sig;
     stop = 1;
+}
+
+static void on_reset_pin(int sig)
+{
+    (void)sig;
+    pin_reset = 1;
 }
 
 static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -167,6 +176,7 @@ int main(int argc, char **argv)
     }
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
+    signal(SIGUSR1, on_reset_pin);
     printf("ready %s\n", slave_name);
     fflush(stdout);
 
@@ -177,6 +187,11 @@ int main(int argc, char **argv)
     double t0 = now_s();
     int rc = 0;
     while (!stop) {
+        if (pin_reset) { /* simavr's reset leaves SRAM as it was */
+            pin_reset = 0;
+            avr_reset(avr);
+            avr->data[MCUCSR_DATA_ADDR] = MCUCSR_EXTRF;
+        }
         if (avr->pc == BOOT_START) /* the reset vector: nothing else jumps there */
             fprintf(stderr, "reset %u at %.6f s\n", ++resets, (double)cycles / F_CPU);
         else if (avr->pc == 0) /* the application's reset vector, reached from the bootloader */

@@ -126,6 +126,34 @@ def app_start_s(log: str) -> float:
     return start - reset
 
 
+def pin_reset(board) -> None:
+    """The reset pin pulled (boot_harness.c: SRAM kept, MCUCSR EXTRF), and the
+    bootloader's decision made."""
+    before = board.log_text().count("reset ")
+    board.proc.send_signal(signal.SIGUSR1)
+    deadline = time.monotonic() + 10
+    while board.log_text().count("reset ") == before:
+        assert time.monotonic() < deadline, board.log_text()
+        time.sleep(0.02)
+    time.sleep(0.2)                                  # 200 ms at the harness's real-time pace
+
+
+def test_a_reset_that_keeps_sram_skips_the_check_this_image_passed(board):
+    """SPEC.md Session 1: after a power-on the bootloader checks the
+    application's CRC (1.4 us a byte) before it starts it; after a reset-pin
+    (or watchdog, brown-out) reset the checked word in SRAM (boot_layout.h)
+    stands for the check, so the application, and with it the boot STATUS and
+    the boot stop, starts at once (within 0.5 ms) and answers."""
+    length = fi.check(ROOT / "firmware" / "build" / "helisnake-signed.hex").length
+    assert hello(board.tty) == SPEC_VERSION
+    assert app_start_s(board.log_text()) > 1.0e-6 * length      # the power-on ran the whole check
+    pin_reset(board)
+    log = board.log_text()
+    assert log.count("application at") == 2, log
+    assert app_start_s(log) < 0.0005, log
+    assert hello(board.tty) == SPEC_VERSION
+
+
 def test_the_cli_writes_verifies_and_boots_a_new_application(board, images, tmp_path, capsys):
     assert hello(board.tty) == SPEC_VERSION
     # the CRC check delays every start (and the boot wheel stop): 1.5 us a byte is 24 cycles
@@ -163,6 +191,9 @@ def test_an_upload_cut_halfway_never_runs_and_the_bootloader_keeps_answering(boa
 
     assert hello(board.tty) is None                  # no application answers
     assert bootloader_answers(board.tty)             # and avrdude, once done, resets it: it stays
+    pin_reset(board)                                 # a reset that keeps SRAM: the check still runs
+    assert hello(board.tty) is None
+    assert bootloader_answers(board.tty)
     board.stop()                                     # power cut
     flash = board.flash_bytes()
     new = objcopy_binary(images["new"], tmp_path / "new.bin")
