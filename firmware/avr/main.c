@@ -21,13 +21,13 @@
 
 /* BUS_GUARD: the line must stay idle a little longer before the driver may
  * rise (a reply just ended, a timeout passed, or a stray byte came). */
-typedef enum { BUS_IDLE, BUS_SENDING, BUS_AWAITING_REPLY, BUS_GUARD } bus_state_t;
+enum { BUS_IDLE, BUS_SENDING, BUS_AWAITING_REPLY, BUS_GUARD };
 
 /* In .noinit: hs_bridge_init() clears it, but only after main() has taken the
  * wheel record (bridge.driven) the previous run left, which a watchdog,
  * reset-pin or brown-out reset keeps in SRAM (a power-on does not). */
 static hs_bridge_t bridge __attribute__((section(".noinit")));
-static bus_state_t bus_state;
+static uint8_t bus_state; /* a byte, not the enum's int: tested on every pass and on the latency path */
 static uint16_t bus_ms;          /* ms the transaction in flight has taken */
 static uint16_t bus_deadline_ms; /* ... and when it is abandoned */
 static uint8_t bus_reply_len;    /* bytes of the reply awaited */
@@ -39,16 +39,18 @@ static uint8_t bus_reply_len;    /* bytes of the reply awaited */
  * decoder would otherwise keep it here, the bus idle (gaps of a whole frame)
  * and the hardware watchdog unfed. True when it stopped with work left (a
  * delimiter, or bytes still waiting, which no new interrupt may announce). */
-static bool pump_host_rx(void)
+static __attribute__((noinline)) bool pump_host_rx(void)
 {
-    uint8_t overruns = uart_host_take_overruns();
-    if (overruns)
-        hs_bridge_note_overruns(&bridge, overruns);
     for (bool first = true;; first = false) {
         const uint8_t *bytes;
         uint8_t n = uart_host_rx_peek(&bytes);
-        if (!n)
+        if (!n) {
+            /* the receiver's overrun count, off the motion latency path */
+            uint8_t overruns = uart_host_take_overruns();
+            if (overruns)
+                hs_bridge_note_overruns(&bridge, overruns);
             return false;
+        }
         /* one run at least per pass: with the bus busy an event is nearly
          * always pending, and host bytes must not wait behind it for ever */
         if (idle_event && !first)
@@ -123,7 +125,7 @@ static uint16_t read_deadline_ms(const hs_bus_xfer_t *x)
     return ms;
 }
 
-static inline void start(const hs_bus_xfer_t *x, uint8_t ready)
+static inline __attribute__((always_inline)) void start(const hs_bus_xfer_t *x, uint8_t ready)
 {
     if (x->baud != uart_bus_baud())
         uart_bus_set_baud(x->baud);
@@ -141,7 +143,7 @@ static inline void start(const hs_bus_xfer_t *x, uint8_t ready)
  * the sweep's pace. Only at the bauds whose guard is waited out in place. True
  * when it turned the bus round. */
 #define READ_REPLY_MAX 16u /* a telemetry READ's reply is 14 bytes */
-static bool turn_ahead(const uint8_t *bytes, uint8_t n)
+static __attribute__((noinline)) bool turn_ahead(const uint8_t *bytes, uint8_t n)
 {
     uint8_t ubrr = uart_bus_baud();
     if (ubrr > GUARD_SPIN_MAX_UBRR)
@@ -271,7 +273,10 @@ static void pump_bus(uint8_t ms)
  * a telemetry sweep (firmware/sim/profile.py, the trace). */
 static inline void turn_round(void)
 {
-    if (bus_state == BUS_AWAITING_REPLY && uart_bus_rx_count() >= bus_reply_len)
+    /* not ahead of host bytes come meanwhile: a motion frame among them goes
+     * first, after the pass's next decoding */
+    if (bus_state == BUS_AWAITING_REPLY && uart_bus_rx_count() >= bus_reply_len &&
+        uart_host_rx_head == uart_host_rx_tail)
         pump_bus(0);
 }
 

@@ -69,7 +69,8 @@ static volatile uint8_t tx_hold, tx_held;
 #define HOLD_FAST_BUS HOLD_ALWAYS
 #endif
 static volatile bool tx_sent;
-static uint8_t baud;
+uint8_t uart_bus_ubrr;
+#define baud uart_bus_ubrr
 
 /* The last byte: write it, then clear a TXC left from a gap within the
  * packet, then wait for its TXC. In this order no TXC can be lost or early:
@@ -301,10 +302,6 @@ void uart_bus_set_baud(uint8_t dxl_baud)
     baud = dxl_baud;
 }
 
-uint8_t uart_bus_baud(void)
-{
-    return baud;
-}
 
 void uart_bus_send(const uint8_t *bytes, uint8_t len, uint8_t ready, uint8_t reply_len,
                    uint32_t reply_timeout_us)

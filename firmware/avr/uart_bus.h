@@ -17,7 +17,8 @@
 void uart_bus_init(void);
 /* Only while no transmission is in progress. */
 void uart_bus_set_baud(uint8_t dxl_baud);
-uint8_t uart_bus_baud(void);
+extern uint8_t uart_bus_ubrr;
+static inline uint8_t uart_bus_baud(void) { return uart_bus_ubrr; }
 /* Sends len (>= 1) bytes from bytes, of which the first ready (>= 1) exist
  * yet; uart_bus_extend() says when more do. Sent bytes must stay untouched
  * until the transmission ends. If the line catches up with the builder it

@@ -76,3 +76,46 @@ def test_every_servo_streams_while_drive_streams_at_100_hz_at_host_1m(elf_1m):
     assert f["min_hz"] >= 100.0                         # issue 21's target, every servo
     assert f["drive_packets_hz"] >= 99.0                # and every DRIVE went out
     assert f["unanswered"] == 0 and f["servo_timeouts"] == 0 and f["tx_dropped"] == 0
+
+
+def test_the_sweeps_turnaround_keeps_the_guard_and_lets_motion_first(elf_1m):
+    """The next READ goes out before the reply is taken (firmware/avr/main.c
+    turn_ahead), but never sooner than one character of idle after the
+    reply's last byte (SPEC.md Bus timing), and a DRIVE that comes mid-sweep
+    is not held back by it: the SYNC_WRITE waits for the READ on the wire and
+    at most two more started while its frame was still being decoded, plus
+    the motion latency at 1 Mbit/s (measured up to 871 us; 1008 us before the
+    turnaround work)."""
+    bus = default_bus(baud=1)
+    for s in bus.servos:
+        s._put(sv.RETURN_DELAY, RETURN_DELAY_SETUP)
+    with SimavrBoard(elf_1m, bus=bus, host_baud=1_000_000) as board:
+        board.run_for(0.005)
+        host = Host(board)
+        host.hello()
+        host.send("CONFIG", bus_baud=1, watchdog_ms=250, telemetry_mask=(1 << 25) - 1, telemetry_period_ms=7,
+                  joint_speed=100, n_joints=18, n_wheels=7, return_delay=RETURN_DELAY_SETUP,
+                  ids=JOINT_IDS + WHEEL_IDS)
+        host.wait_for("ACK")
+        board.run_for(0.02)
+        t0 = board.cycle
+        waits = []
+        for k in range(25):
+            board.run_for(0.0037 + 0.000013 * k)           # phases across a read
+            seen = len(board.bus_tx)
+            last = host.send("DRIVE", speed=100 + k)
+            board.run_for(0.002)
+            drive = next(b for b in board.bus_tx[seen:] if b.cycle >= last and b.byte == 0xFE)
+            waits.append(board.seconds(drive.cycle - last) * 1e6)
+        rx = [c for c, _ in board.bus_rx if c >= t0]
+        rises = [c for c, v in board.de_edges if v and c >= t0]
+        bit = 16                                            # cycles per bit at 1 Mbit/s
+        idle = [up - max(c for c in rx if c < up) for up in rises if any(c < up for c in rx)]
+        assert len(take_answered(host)) > 100
+    assert min(idle) >= 10.5 * bit, min(idle) / bit
+    read_us = (8 + 14) * 11 + 2 * RETURN_DELAY_SETUP      # simavr's 11-bit bytes
+    assert max(waits) <= 3 * read_us + 200, waits
+
+
+def take_answered(host) -> list:
+    return [m for m in host.take("TELEMETRY") if m.flags & TelemetryFlags.ANSWERED]
