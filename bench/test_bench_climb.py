@@ -67,14 +67,19 @@ def test_bench_climb_loop_rate_and_cpu():
 
 WALL_RATE_HZ = 100.0
 MIN_RATE_RATIO = 0.995  # the mean rate against the requested one, both of this run
-TARGET_P99_JITTER_S = 0.002  # printed: scheduling latency is the machine's
+TARGET_P99_LATE_S = 0.002  # with the loop at real-time priority: a functional check (below)
 
 
 def test_bench_climb_loop_keeps_its_rate_on_the_wall_clock():
     """The climb at 100 Hz on the wall clock, over a serial device (a pseudo-terminal with the
     simulated bridge in its own process, helisnake.sim.pty_bridge): the mean rate, as a ratio
     to the requested rate, must hold (a deadline schedule, no drift from sleeping after the
-    work); the p99 cycle jitter (|period - 10 ms|) is printed against its 2 ms target."""
+    work). Jitter is each cycle's lateness, its start (the wait's return) minus its
+    deadline (controller/schedule.py), over every cycle of the run. It is the operating
+    system's: on this shared machine the normal scheduler wakes a sleeper p99 ~5 ms late at
+    load 4, so p99 <= 2 ms is checked only when the loop got real-time priority (then the
+    machine's load, printed with it, must not matter); otherwise it is printed, with why."""
+    import os
     import subprocess
     import sys
 
@@ -89,7 +94,10 @@ def test_bench_climb_loop_keeps_its_rate_on_the_wall_clock():
         counter = Counter()
         plan = ClimbPlan(pole_diameter=0.145, pitch=math.radians(15), speed=1 / 60, height=0.05,
                          rate=WALL_RATE_HZ, hold_time=0.1)
-        result = Climber(link, robot, plan, observer=counter, port_name=path).run()
+        load0 = os.getloadavg()[0]
+        climber = Climber(link, robot, plan, observer=counter, port_name=path)
+        result = climber.run()
+        load1 = os.getloadavg()[0]
         link.close()
     finally:
         bridge.stdin.close()
@@ -97,10 +105,15 @@ def test_bench_climb_loop_keeps_its_rate_on_the_wall_clock():
     assert result.ok, result.faults
     t = np.array(counter.times)
     rate = (len(t) - 1) / (t[-1] - t[0])
-    jitter = np.abs(np.diff(t) - 1.0 / WALL_RATE_HZ)
-    p99 = float(np.percentile(jitter, 99))
+    late = climber.schedule.late
+    p50, p99 = late.quantile(0.5), late.quantile(0.99)
+    priority = climber.priority
     print(f"\nbench-climb: control loop on the wall clock over a serial device: {rate:.2f} Hz mean over "
           f"{len(t) - 1} climb cycles (requested {WALL_RATE_HZ:g} Hz, {rate / WALL_RATE_HZ:.2%}; "
-          f"target >= {MIN_RATE_RATIO:.1%}); cycle jitter p99 {p99 * 1e3:.2f} ms, max "
-          f"{jitter.max() * 1e3:.2f} ms (target p99 <= {TARGET_P99_JITTER_S * 1e3:g} ms)")
+          f"target >= {MIN_RATE_RATIO:.1%}); cycle start after its deadline over {late.n} cycles: "
+          f"p50 {p50 * 1e3:.2f} ms, p99 {p99 * 1e3:.2f} ms, max {late.max_s * 1e3:.2f} ms "
+          f"(target p99 <= {TARGET_P99_LATE_S * 1e3:g} ms); loop at {priority.detail}; "
+          f"load average {load0:.2f} -> {load1:.2f} on {os.cpu_count()} cores")
     assert rate / WALL_RATE_HZ >= MIN_RATE_RATIO
+    if priority.realtime:
+        assert p99 <= TARGET_P99_LATE_S

@@ -11,9 +11,11 @@ import serial
 
 import helisnake  # noqa: F401  (registers the URL handlers)
 from helisnake.errors import ConfigError
+from helisnake.link.clock import RealClock
 from helisnake.sim import world
 from helisnake.sim.urlhandler import options, protocol_sim, protocol_simavr
 from helisnake.sim.urlhandler.options import Choice, Number, parse_query
+from helisnake.sim.urlhandler.protocol_sim import PACE_S
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 HANDLERS = {"sim://": protocol_sim, "simavr://": protocol_simavr}
@@ -128,7 +130,10 @@ def test_sim_options_reach_the_board(tmp_path):
         assert (servo.servo_id, servo.model, servo.baud) == (9, 28, 3)
         assert port.plant is None and hasattr(port, "clock")
     with serial.serial_for_url("sim://?realtime=1&factory=1&baud=57600", baudrate=115200) as port:
-        assert port.board.bus.servos[0].baud == 34 and getattr(port, "clock", None) is None
+        assert port.board.bus.servos[0].baud == 34 and isinstance(port.clock, RealClock)  # the wall clock
+        before = port.board.now
+        port.clock.sleep(0.02)  # ... whose sleep runs the board on the way
+        assert port.board.now - before >= 0.02 - PACE_S
 
 
 def test_state_file_replaces_every_servo_option(tmp_path):

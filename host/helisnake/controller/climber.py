@@ -53,6 +53,7 @@ from helisnake.controller.monitor import Monitor, MonitorLimits
 from helisnake.controller.height import HeightEstimator, HeightSource, check_sensor
 from helisnake.controller.options import check_fields, choice_option, option, wrap_speed_range
 from helisnake.controller.phases import PhaseName
+from helisnake.controller.schedule import CycleSchedule, LoopPriority, wall_clock_section
 from helisnake.controller.shape import ShapeTrajectory, min_jerk, shape_trajectory
 from helisnake.controller.squeeze import TORQUE_SHARE, SqueezeLoop
 from helisnake.controller.thermal import Forecast, ThermalObserver
@@ -78,7 +79,6 @@ GRIP_TIMEOUT_S = 15.0  # s the closing grip may take
 SHAPE_PHASES = (PhaseName.WRAP, PhaseName.GRIP, PhaseName.RELEASE, PhaseName.UNWRAP)  # goals moving
 FELT_SHARE = 0.1  # of the target: less felt at the planned squeeze is no grip to regulate
 MAX_PITCH_CORRECTION = 0.15  # the most the held coil's pitch may change the wheel speed by
-CATCH_UP_S = 0.05  # s a cycle may run late and still be caught up with (Climber._cycle)
 PITCH_DEADBAND = 0.01  # a held pitch this close to the goals' is the goals' (0.29° position units)
 # Thermal guard: the robot turns back down while the servo nearest its temperature limit has
 # THERMAL_FACTOR times the time the way down takes, plus THERMAL_RESERVE_S for the stop and
@@ -267,7 +267,8 @@ class Climber:
         self._failsafes = 0
         self._last_t = 0.0
         self._origin = 0.0  # the link clock's reading at the start of the run
-        self._period, self._deadline = 0.0, -math.inf  # the cycle schedule (_cycle)
+        self.schedule = CycleSchedule()  # the cycles' deadlines and lateness (_cycle)
+        self.priority: LoopPriority | None = None  # the loop thread's on the wall clock
         self._goal_at_read = np.full(n_j, np.nan)  # goal when each joint's telemetry was asked for
         # the forecasts end at each servo's Temperature Limit (read in the check phase), where its
         # alarm would switch torque off; the health limit below it is the last line (_heat_way_down)
@@ -288,7 +289,8 @@ class Climber:
         res = self.result
         try:
             self._origin = self.link.clock.now() if origin is None else origin
-            self._sequence()
+            with wall_clock_section(self.link.clock) as self.priority:
+                self._sequence()
         except _Stop as stop:
             self._fault_hold(stop.fault)
         except KeyboardInterrupt:
@@ -680,24 +682,17 @@ class Climber:
 
     # ---------------------------------------------------------------- the cycle
     def _cycle(self, period: float, send: bool = True) -> None:
-        """One servo's telemetry asked for, what arrived checked, then sleep to the period.
-
-        The cycles keep a schedule: each one ends at a deadline one period after the last
-        one's, whatever the work around the sleep took, so the rate does not drift below the
-        plan's; a cycle the machine delayed is caught up by the next ones' shorter sleeps. A
-        run more than CATCH_UP_S late (a blocking request) or at a new phase's rate starts a
-        new schedule rather than sending a burst of cycles."""
-        start = self._now()
-        if period != self._period or start - self._deadline > max(period, CATCH_UP_S):
-            self._period, self._deadline = period, start
-        self._deadline += period
+        """One servo's telemetry asked for, then sleep to the cycle's deadline (schedule.py:
+        one period after the last one's, so the rate does not drift), what arrived checked."""
+        deadline = self.schedule.next(self._now(), period)
         if self._next_read < self.n_joints:
             self._goal_at_read[self._next_read] = self.goal.flat[self._next_read]
         self.link.request_telemetry([self._next_read])
         self._asked_at[self._next_read] = self.link.clock.now()
         self._next_read = (self._next_read + 1) % self.n_servos
-        self.link.sleep(max(0.0, self._deadline - self._now()))
+        self.link.sleep(max(0.0, deadline - self._now()))
         now = self._now()
+        self.schedule.started(now)
         self.odometry += self._odometry_speed() * (now - self._last_t)
         self._last_t = now
         fault = self._check_arrivals()

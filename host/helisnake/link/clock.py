@@ -1,7 +1,8 @@
 """Where the host's time comes from: the wall clock, or a simulator's.
 
 The link client asks its port for a clock (``getattr(port, "clock", None)
-or RealClock()``). Hardware ports have none and get the monotonic wall clock;
+or RealClock()``). Hardware ports have none and get the monotonic wall clock
+(``sim://?realtime=1`` hands over one that runs its board while the host sleeps);
 ``sim://`` and ``simavr://?speed=fast`` hand over a virtual clock, so sleeping
 on it advances the simulated board instead of waiting. This is the only difference between a
 simulated and a real robot that the host code ever sees.

@@ -7,7 +7,11 @@ see :mod:`helisnake.sim.inprocess`).
 By default the board runs on virtual time: the port carries a ``clock``
 (:class:`helisnake.link.clock.VirtualClock`) and the board moves forward only while
 the host sleeps on that clock or waits in ``read()``, so runs are fast and
-repeat exactly. The port's baudrate is the host line rate. ``port.board`` is
+repeat exactly. With ``realtime`` the port's clock is the wall clock
+(:class:`PacedClock`), and sleeping on it runs the board to the wall clock on the way, in
+PACE_S steps, so the host's wait at a cycle's deadline does not end in running the whole
+cycle's simulation at once (measured at 100 Hz: the catch-up after each sleep had made
+cycles start up to 5 ms late). The port's baudrate is the host line rate. ``port.board`` is
 the board and ``port.bus`` its VirtualBus (a plant steps with
 ``port.bus.steppers``).
 
@@ -29,12 +33,13 @@ import time
 import urllib.parse
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
 from helisnake.errors import ConfigError
-from helisnake.link.clock import VirtualClock
+from helisnake.link.clock import RealClock, VirtualClock
 from helisnake.servo.dxl import dxl_baud_value
 from helisnake.sim.bus import JOINT_IDS, WHEEL_IDS, VirtualBus, default_servos
 from helisnake.sim.port import BusCapture
@@ -49,10 +54,11 @@ if TYPE_CHECKING:
 
 MAX_BLOCK_S = 60.0      # a read with timeout=None gives up after this much virtual time
 POLL_S = 0.0005         # wall-clock step of a waiting read in real-time mode
+PACE_S = 0.001          # wall-clock step of a sleep in real-time mode (PacedClock)
 SERVOS = "servos"       # group of the options a state file replaces
 
 OWN_OPTIONS: tuple[Option, ...] = (
-    flag("realtime", "run on the wall clock instead of virtual time (the port has no clock)"),
+    flag("realtime", "run on the wall clock instead of virtual time"),
     Number("seed", 0, "seed of the fault-injection random numbers", integer=True),
     choice("servos", ("default", "factory", "none"),
            "default: 18 DX-117 (ids 1-18) and 7 RX-28 in wheel mode (ids 21-27); factory: one "
@@ -105,6 +111,20 @@ class Setup:
     @property
     def given_servo_options(self) -> list[str]:
         return [o.name for o in OPTIONS if o.group == SERVOS and o.name in self.query.given]
+
+
+class PacedClock(RealClock):
+    """The wall clock of a real-time port: a sleep on it runs `catch_up` (the board to the
+    wall clock) every PACE_S on the way."""
+
+    def __init__(self, catch_up: Callable[[], object]) -> None:
+        self._catch_up = catch_up
+
+    def sleep(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            time.sleep(min(left, PACE_S))
+            self._catch_up()
 
 
 class Serial(SerialBase):
@@ -211,7 +231,9 @@ class Serial(SerialBase):
             except OSError as e:
                 raise SerialException(f"sim://: cannot write state={self._state}: {e.strerror or e}") from None
         self.bus = self.board.bus
-        if not self._realtime:
+        if self._realtime:
+            self.clock = PacedClock(self._board)
+        else:
             board = self.board
             self.clock = VirtualClock(lambda: board.now, board.advance)
         self._wall0 = time.monotonic()
