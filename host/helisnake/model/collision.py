@@ -16,7 +16,16 @@ and a wheel with every other link, whole.
 
 Tests: boxes by the separating-axis theorem (exact for boxes); a wheel is a prism of
 WHEEL_SIDES sides inscribed in it (within 0.3 mm of the disc for the paper's wheels); the
-pole by the projection along its axis (the box's: exact; the wheel's rim sampled)."""
+pole by the projection along its axis (the box's: exact; the wheel's rim sampled).
+
+Each exact test runs only on the bodies a bound cannot clear, so a coil that stands clear
+(every coil plan() returns) costs a few array operations per kind of pair: a body's
+nearest reach towards the pole's axis along its centre's radial direction (its support
+there: a lower bound on its distance from the axis, exact for a box or a wheel square to
+it, as a coil's are), and a wheel's box (the box about its disc, in its link's frame)
+against a link by the separating axes. Neither bound clears a pair the exact test would
+refuse, so the answers are the exact tests' (measured for the paper's 7 links: plan()
+0.86 ms → see bench/test_bench_host.py)."""
 
 from __future__ import annotations
 
@@ -32,6 +41,7 @@ from helisnake.model.robot import Robot
 CONTACT_TOLERANCE = 1e-3  # m: a tyre's give; a wheel rests on the pole and touches it
 WHEEL_SIDES = 24
 RIM_POINTS = 64  # on each edge of a rim: within 0.06 mm of the paper's wheel
+ALL_PAIRS_MAX = 4096  # point pairs _close_pairs compares all at once rather than by height window
 _BOX_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
 
 
@@ -61,6 +71,17 @@ def _boxes(frames: LinkFrames, centre_x: np.ndarray, half: np.ndarray) -> np.nda
     local = _BOX_CORNERS[None] * half[:, None, :]
     local[:, :, 0] += centre_x[:, None]
     return frames.midpoints[:, None, :] + local @ frames.rotations.transpose(0, 2, 1)
+
+
+def _link_boxes(robot: Robot, frames: LinkFrames) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(n, 8, 3) corners of each link's box, of its half behind its midpoint and of the half
+    in front, as one product."""
+    h = np.array([0.5 * robot.link_length, 0.5 * robot.link_height, 0.5 * robot.link_width])
+    q = h * [0.5, 1.0, 1.0]
+    local = np.concatenate([_BOX_CORNERS * h, _BOX_CORNERS * q - [q[0], 0.0, 0.0],
+                            _BOX_CORNERS * q + [q[0], 0.0, 0.0]])
+    pts = frames.midpoints[:, None, :] + _rotate(frames.rotations, local)
+    return pts[:, :8], pts[:, 8:16], pts[:, 16:]
 
 
 def _prisms(robot: Robot, frames: LinkFrames) -> tuple[np.ndarray, np.ndarray]:
@@ -106,6 +127,15 @@ def _sat_depth(va: np.ndarray, vb: np.ndarray, axes: np.ndarray) -> np.ndarray:
     overlap = np.minimum(pa.max(-1) - pb.min(-1), pb.max(-1) - pa.min(-1))
     overlap = np.where(ok, overlap, np.inf)
     return overlap.min(axis=-1)
+
+
+def _face_depth(va: np.ndarray, vb: np.ndarray, ra: np.ndarray, rb: np.ndarray) -> np.ndarray:
+    """(P,) _sat_depth along the face normals of two boxes turned by ra, rb (P, 3, 3) only: at
+    least the exact depth (fewer axes to separate by), so a pair it puts within a tolerance
+    is within it; a pair beyond it needs the edges' axes too (_box_axes)."""
+    axes = np.concatenate([ra, rb], axis=2)  # columns: unit normals
+    pa, pb = va @ axes, vb @ axes
+    return np.minimum(pa.max(1) - pb.min(1), pb.max(1) - pa.min(1)).min(-1)
 
 
 def _box_axes(ra: np.ndarray, rb: np.ndarray) -> np.ndarray:
@@ -156,7 +186,9 @@ def _wheel_pole_depth(robot: Robot, frames: LinkFrames, pole_radius: float) -> n
 def _close_pairs(pa: np.ndarray, pb: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (a, b) of points pa (A, 3), pb (B, 3) less than `reach` apart: pb sorted
     along the pole's axis (y), each a against the b in its height window only, so a coil of
-    1000 links costs its neighbours, not all its pairs."""
+    1000 links costs its neighbours, not all its pairs (a few links: all pairs at once is cheaper)."""
+    if len(pa) * len(pb) <= ALL_PAIRS_MAX:
+        return np.nonzero(np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=-1) < reach)
     order = np.argsort(pb[:, 1], kind="stable")
     yb = pb[order, 1]
     lo = np.searchsorted(yb, pa[:, 1] - reach, "left")
@@ -168,46 +200,74 @@ def _close_pairs(pa: np.ndarray, pb: np.ndarray, reach: float) -> tuple[np.ndarr
     return a[keep], b[keep]
 
 
+def _pole_clear(centres: np.ndarray, rotations: np.ndarray, half: np.ndarray, disc: bool,
+                pole_radius: float, allowed: float) -> np.ndarray:
+    """(m,) True where a body certainly reaches no more than `allowed` into the pole. The body
+    at `centres` (m, 3) turned by `rotations` (m, 3, 3): a box of half extents `half` (3,), or
+    with `disc` a wheel of radius half[0] and half width half[2] about its z axle. Its support
+    along u, the unit radial direction of its centre (pole axis: y), bounds its distance from
+    the axis from below (|p| >= u·p for every point p of it)."""
+    radial = np.hypot(centres[:, 0], centres[:, 2])
+    u = np.zeros_like(centres)
+    u[:, 0], u[:, 2] = centres[:, 0], centres[:, 2]
+    u /= np.where(radial > 1e-12, radial, 1.0)[:, None]
+    along = np.abs(np.einsum("mi,mik->mk", u, rotations))  # |u · each body axis|
+    if disc:
+        reach = half[0] * np.sqrt(np.maximum(0.0, 1.0 - along[:, 2] ** 2)) + half[2] * along[:, 2]
+    else:
+        reach = along @ half
+    return (radial > 1e-12) & (pole_radius - (radial - reach) <= allowed)
+
+
 def find_intersection(robot: Robot, frames: LinkFrames, pole_radius: float,
                       tolerance: float = CONTACT_TOLERANCE, pole_allowance: float = 0.0) -> Intersection | None:
     """The first pair of the coil's bodies that cut more than `tolerance`
     into each other (the pole first, then links, then wheels), or None."""
     n = robot.links
     half = np.array([0.5 * robot.link_length, 0.5 * robot.link_height, 0.5 * robot.link_width])
-    whole = _boxes(frames, np.zeros(n), np.tile(half, (n, 1)))
-    names = [f"link {i + 1}" for i in range(n)]
-    wheel_names = [f"link {i + 1}'s wheel" + (f" {w + 1}" if robot.wheels_per_link > 1 else "")
-                   for i in range(n) for w in range(robot.wheels_per_link)]
+    whole, back, front = _link_boxes(robot, frames)
+    def names(i: int) -> str:
+        return f"link {i + 1}"
+
+    def wheel_names(k: int) -> str:
+        i, w = divmod(k, robot.wheels_per_link)
+        return f"link {i + 1}'s wheel" + (f" {w + 1}" if robot.wheels_per_link > 1 else "")
 
     reach = float(np.linalg.norm(half))
     wheel_reach = math.hypot(robot.wheel_radius, 0.5 * robot.wheel_width)
     centres = wheel_centres(robot, frames).reshape(-1, 3)
 
-    # the pole: only bodies whose sphere reaches it
-    near = np.flatnonzero(np.hypot(frames.midpoints[:, 0], frames.midpoints[:, 2]) < pole_radius + reach)
-    depth = _pole_depth_of_points(whole[near], pole_radius)
-    if (depth > tolerance + pole_allowance).any():
-        i = int(near[np.argmax(depth)])
-        return Intersection(names[i], "the pole", float(depth.max()))
-    depth = _wheel_pole_depth(robot, frames, pole_radius)
-    if (depth > tolerance + pole_allowance).any():
-        k = int(np.argmax(depth))
-        return Intersection(wheel_names[k], "the pole", float(depth[k]))
+    # the pole: only bodies the bound does not clear
+    allowed = tolerance + pole_allowance
+    near = np.flatnonzero(~_pole_clear(frames.midpoints, frames.rotations, half, False, pole_radius, allowed))
+    if near.size:
+        depth = _pole_depth_of_points(whole[near], pole_radius)
+        if (depth > allowed).any():
+            i = int(near[np.argmax(depth)])
+            return Intersection(names(i), "the pole", float(depth.max()))
+    wheel_rot = np.repeat(frames.rotations, robot.wheels_per_link, axis=0)
+    disc = np.array([robot.wheel_radius, 0.0, 0.5 * robot.wheel_width])
+    if not _pole_clear(centres, wheel_rot, disc, True, pole_radius, allowed).all():
+        depth = _wheel_pole_depth(robot, frames, pole_radius)
+        if (depth > allowed).any():
+            k = int(np.argmax(depth))
+            return Intersection(wheel_names(k), "the pole", float(depth[k]))
 
     # links: neighbours by their far halves, the rest whole; only pairs whose spheres meet
     i, j = _close_pairs(frames.midpoints, frames.midpoints, 2.0 * reach + tolerance)
     i, j = i[i < j], j[i < j]
-    quarter = np.tile([0.25 * robot.link_length, half[1], half[2]], (n, 1))
-    back = _boxes(frames, np.full(n, -0.25 * robot.link_length), quarter)  # the half behind the midpoint
-    front = _boxes(frames, np.full(n, 0.25 * robot.link_length), quarter)
     if i.size:
         neighbours = (j - i) == 1
         va = np.where(neighbours[:, None, None], back[i], whole[i])
         vb = np.where(neighbours[:, None, None], front[j], whole[j])
-        d = _sat_depth(va, vb, _box_axes(frames.rotations[i], frames.rotations[j]))
+        ra, rb = frames.rotations[i], frames.rotations[j]
+        near = _face_depth(va, vb, ra, rb) > tolerance
+        i, j = i[near], j[near]
+    if i.size:
+        d = _sat_depth(va[near], vb[near], _box_axes(ra[near], rb[near]))
         if (d > tolerance).any():
             k = int(np.argmax(d))
-            return Intersection(names[i[k]], names[j[k]], float(d[k]))
+            return Intersection(names(i[k]), names(j[k]), float(d[k]))
 
     # a wheel with every link but its own
     w_link = np.repeat(np.arange(n), robot.wheels_per_link)
@@ -217,18 +277,26 @@ def find_intersection(robot: Robot, frames: LinkFrames, pole_radius: float,
     local = ((centres[k] - frames.midpoints[j])[:, None, :] @ frames.rotations[j])[:, 0, :]
     outside = np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=-1)
     k, j = k[outside < wheel_reach + tolerance], j[outside < wheel_reach + tolerance]
+    # link i's wheel against link i+1 meets it beyond their joint: its front half; i-1: its back
+    if k.size:
+        body = np.where((j == w_link[k] + 1)[:, None, None], front[j],
+                        np.where((j == w_link[k] - 1)[:, None, None], back[j], whole[j]))
+        # the box about each wheel's disc, in its link's frame, holds the wheel: where it stays
+        # within the tolerance of the link, so does the wheel
+        wheel_box = centres[k][:, None, :] + (_BOX_CORNERS * [robot.wheel_radius, robot.wheel_radius,
+                                                               0.5 * robot.wheel_width]) @ \
+            frames.rotations[w_link[k]].transpose(0, 2, 1)
+        near = _face_depth(wheel_box, body, frames.rotations[w_link[k]], frames.rotations[j]) > tolerance
+        k, j, body = k[near], j[near], body[near]
     if k.size:
         prisms, wrot = _prisms(robot, frames)
         normals, edges = _prism_axes(wrot[k])
         box_dirs = frames.rotations[j].transpose(0, 2, 1)
         cross = np.cross(box_dirs[:, :, None, :], edges[:, None, :, :]).reshape(k.size, -1, 3)
-        # link i's wheel against link i+1 meets it beyond their joint: its front half; i-1: its back
-        body = np.where((j == w_link[k] + 1)[:, None, None], front[j],
-                        np.where((j == w_link[k] - 1)[:, None, None], back[j], whole[j]))
         d = _sat_depth(prisms[k], body, np.concatenate([box_dirs, normals, cross], axis=1))
         if (d > tolerance).any():
             m = int(np.argmax(d))
-            return Intersection(wheel_names[k[m]], names[j[m]], float(d[m]))
+            return Intersection(wheel_names(k[m]), names(j[m]), float(d[m]))
     return None
 
 
