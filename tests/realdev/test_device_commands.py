@@ -111,3 +111,41 @@ def test_ctrl_c_mid_climb_on_simavr_in_real_time(tmp_path):
     assert s["finished"] and s["faults"][0]["kind"] == "interrupted" and s["phases"][-1]["name"] == "hold"
     if os.getloadavg()[0] <= (os.cpu_count() or 1):
         assert s["in_hold"] and "left in hold" in lines[0]
+
+
+# A wrong --host-baud on the device: a link fault, never the servos'. The pty's far end
+# garbles bytes as two UARTs at different rates do (sim/pty_bridge.py Line): far off, the
+# bridge never hears a frame and stays silent; a little off, frames arrive damaged (the
+# line check: bytes per window against the bytes good frames account for).
+SERVO_BLAME = ("did not answer", "did not reach", "servo_timeout", "servo_error", "overload", "error 0x")
+
+
+@pytest.mark.parametrize("host_baud, says", [
+    (57600, r"is silent: no IDENTIFY to HELLO .*check power, cable and baud rate \(57600 bit/s\)"),
+    (255_300, r"do not decode: \d+ of \d+ outside good frames, so the line's rate is not the bridge's "
+              r"\(the host's is 255300 bit/s, the firmware's default 250000: check --host-baud\)"),
+    (255_150, r"do not decode: .*check --host-baud"),
+])
+def test_a_wrong_host_baud_is_a_link_fault_not_the_joints(bridge, tmp_path, host_baud, says):
+    import re
+    b = bridge()
+    summary = tmp_path / "s.json"
+    cmd = Command("climb", "--port", b.path, "--host-baud", str(host_baud), "--height", "0.05",
+                  "--summary-json", str(summary))
+    assert cmd.finish() == 1
+    lines = cmd.err.splitlines()
+    assert len(lines) == 1 and "link lost during" in lines[0] and re.search(says, lines[0]), cmd.err
+    faults = json.loads(summary.read_text())["faults"]
+    assert faults and {f["kind"] for f in faults} <= {"link_lost"}, faults
+    assert not any(word in cmd.out + cmd.err for word in SERVO_BLAME), cmd.out[-600:]
+
+
+def test_a_joint_that_does_not_answer_is_still_the_joints(bridge, tmp_path):
+    """The other side of the line check: a silent servo sends good frames (answered=False)."""
+    b = bridge("silent=5&silent_at=3")
+    summary = tmp_path / "s.json"
+    cmd = Command("climb", "--port", b.path, "--height", "0.5", "--summary-json", str(summary))
+    assert cmd.finish() == 1
+    faults = json.loads(summary.read_text())["faults"]
+    assert faults[0]["kind"] == "servo_timeout" and "(id 5) did not answer" in faults[0]["message"], faults
+    assert "do not decode" not in cmd.out + cmd.err

@@ -5,13 +5,13 @@ turns TELEMETRY/STATUS into SI values, and `errors` names what can go wrong."""
 import serial
 
 from helisnake.link.client import BridgeClient, BridgeConfig, DxlStatus, Identity
-from helisnake.link.errors import (BridgeNack, BridgeReset, HandshakeRefused, LinkError, LinkLost,
-                                   ServoNoReply)
+from helisnake.link.errors import (BridgeNack, BridgeReset, HandshakeRefused, LinkError, LinkGarbled,
+                                   LinkLost, ServoNoReply)
 from helisnake.link.telemetry import BridgeStatus, RangeReading, ServoState
 
 __all__ = [
     "BridgeClient", "BridgeConfig", "BridgeNack", "BridgeReset", "BridgeStatus", "DxlStatus",
-    "HandshakeRefused", "Identity", "LinkError", "LinkLost", "RangeReading", "ServoNoReply", "ServoState",
+    "HandshakeRefused", "Identity", "LinkError", "LinkGarbled", "LinkLost", "RangeReading", "ServoNoReply", "ServoState",
 ]
 
 # pyserial's own extension point: serial_for_url("sim://...") imports

@@ -40,11 +40,12 @@ import serial
 from helisnake.errors import ConfigError
 from helisnake.link import timing
 from helisnake.link.clock import Clock, RealClock
-from helisnake.link.errors import BridgeNack, BridgeReset, HandshakeRefused, LinkError, LinkLost, ServoNoReply
+from helisnake.link.errors import (BridgeNack, BridgeReset, HandshakeRefused, LinkError, LinkGarbled, LinkLost,
+                                   ServoNoReply)
 from helisnake.link.latency import check_latency_timer
 from helisnake.link.telemetry import (BridgeStatus, RangeReading, ServoState, bridge_status, range_reading,
                                       servo_state)
-from helisnake.link.transport import Capture, FrameTransport, Match
+from helisnake.link.transport import GARBLED_MIN, Capture, FrameTransport, Match, garbled_text
 from helisnake.model.robot import Robot, default_robot
 from helisnake.protocol import codec
 from helisnake.protocol import spec
@@ -314,6 +315,7 @@ class BridgeClient:
         ident = self._need_session()
         want = list(range(len(ident.ids))) if indices is None else sorted(set(indices))
         got: dict[int, ServoState] = {}
+        rx0, junk0 = self._t.rx_bytes, self._t.undecoded()
         for _ in range(self.retries + 1):
             missing = [i for i in want if i not in got]
             if not missing:
@@ -329,6 +331,9 @@ class BridgeClient:
 
             self._t.wait(arrived, deadline)
         lost = [i for i in want if i not in got]
+        if lost and self._t.undecoded() - junk0 >= GARBLED_MIN:
+            raise LinkGarbled(f"no telemetry for servo index(es) {lost}: " + garbled_text(
+                self.port, self._t.undecoded() - junk0, self._t.rx_bytes - rx0))
         if lost:
             raise LinkLost(f"bridge on {self.port.port} did not deliver telemetry for servo "
                            f"index(es) {lost} after {self.retries + 1} READ attempts")
@@ -438,6 +443,7 @@ class BridgeClient:
     def _request(self, name: str, done: Match | None, timeout: float, **fields: Any) -> codec.Message:
         m = codec.message_spec(name)
         reply = _reply_name(m)
+        rx0, junk0 = self._t.rx_bytes, self._t.undecoded()
         for _ in range(self.retries + 1):
             seq = self.send(name, **fields)
             reset = []
@@ -461,8 +467,11 @@ class BridgeClient:
                 continue
             if got is not None:
                 return got
-        raise LinkLost(f"bridge on {self.port.port} is silent: no {reply} to {m.name} after "
-                       f"{self.retries + 1} tries of {timeout * 1000:.0f} ms each; check power, "
+        tries = f"no {reply} to {m.name} after {self.retries + 1} tries of {timeout * 1000:.0f} ms each"
+        junk = self._t.undecoded() - junk0
+        if junk >= GARBLED_MIN:
+            raise LinkGarbled(f"{tries}: " + garbled_text(self.port, junk, self._t.rx_bytes - rx0))
+        raise LinkLost(f"bridge on {self.port.port} is silent: {tries}; check power, "
                        f"cable and baud rate ({self.port.baudrate} bit/s)")
 
     def _dispatch(self, frame: codec.Frame, msg: codec.Message, now: float) -> bool:

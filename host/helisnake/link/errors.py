@@ -15,6 +15,11 @@ class LinkLost(LinkError):
     """The bridge stopped answering."""
 
 
+class LinkGarbled(LinkLost):
+    """Bytes arrive from the bridge but do not decode: the line's rate is not the bridge's
+    (a wrong --host-baud), or the line is damaged. Not the servos' fault."""
+
+
 class HandshakeRefused(LinkError):
     """Host and bridge cannot talk: different protocol spec or firmware version."""
 

@@ -340,14 +340,20 @@ class FrameDecoder:
     are judged: none (idle fill, ignored); more than MAX_BODY (overruns); broken
     structure (framing_errors); CRC (crc_errors); else frames_ok, and frames_lost
     grows by the seq gap since the last good frame. Damage therefore never
-    reaches past the next 0x00."""
+    reaches past the next 0x00. `bytes_ok` counts the bytes of good frames and idle
+    fill, delimiters included: the rest of what was fed did not decode."""
 
     def __init__(self) -> None:
         self.frames_ok = self.crc_errors = self.framing_errors = 0
-        self.overruns = self.frames_lost = 0
+        self.overruns = self.frames_lost = self.bytes_ok = 0
         self._next_seq: int | None = None
         self._body = bytearray()
         self._overlong = False
+
+    @property
+    def pending(self) -> int:
+        """Bytes of the frame still arriving (not judged yet)."""
+        return len(self._body)
 
     def counters(self) -> dict[str, int]:
         return {"frames_ok": self.frames_ok, "crc_errors": self.crc_errors,
@@ -372,6 +378,9 @@ class FrameDecoder:
                 frame = self._judge(body)
                 if frame is not None:
                     frames.append(frame)
+                    self.bytes_ok += len(body) + 1
+            else:
+                self.bytes_ok += 1
         return frames
 
     def _judge(self, body: bytes) -> Frame | None:

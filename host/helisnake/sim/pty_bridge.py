@@ -9,7 +9,12 @@ stdin closes or a signal. The host opens that path exactly as it opens
 ``/dev/ttyUSB0``: through the kernel's tty driver and termios, with no URL handler
 and no simulator clock, so it runs on the wall clock and sees nothing but bytes; the
 board models the UART and bus byte times at the firmware's default host baud
-(spec.HOST_BAUD_DEFAULT) whatever rate the host sets on the pty. When this process is not
+(spec.HOST_BAUD_DEFAULT). The rate the host sets on the pty (termios) is the host UART's:
+within UART_TOLERANCE of the board's, bytes pass as sent; beyond it each byte is damaged
+with a chance that grows to 1 at UART_LIMIT (the stop bit sampled further into the next
+frame), and beyond that every byte arrives as noise, their number scaled by the ratio of
+the rates, both ways, as on a real line. So a wrong --host-baud shows here as it does on
+hardware: a bridge that does not answer, or one whose frames arrive damaged. When this process is not
 scheduled for longer than MAX_LAG_S (a loaded machine), the board's clock slips behind the
 wall clock rather than jump, so its watchdog never sees a host silence the host did not
 keep. The board lives as long as
@@ -26,9 +31,12 @@ stops the bridge.
 from __future__ import annotations
 
 import errno
+import fcntl
 import json
 import os
+import random
 import select
+import struct
 import sys
 import threading
 import time
@@ -42,6 +50,34 @@ from helisnake.sim.urlhandler.protocol_sim import Serial
 POLL_S = 0.0005  # wall-clock step: the longest a byte waits in either direction
 MAX_LAG_S = 0.02  # the most board time run in one step; more behind the wall clock slips
 BLOCK = 4096
+UART_TOLERANCE = 0.02  # rate mismatch two UARTs bear with every byte intact ...
+UART_LIMIT = 0.05  # ... and with none (half a bit over a 10-bit frame)
+TCGETS2 = 0x802C542A  # Linux: struct termios2, whose last two words are the line's bit/s
+TERMIOS2 = struct.Struct("4I1B19B2I")
+
+
+def line_rate(fd: int) -> int:
+    """The bit/s the tty's termios sets (the host's, on the pty's slave side)."""
+    return TERMIOS2.unpack(fcntl.ioctl(fd, TCGETS2, bytes(TERMIOS2.size)))[-1]
+
+
+class Line:
+    """The wire between two UARTs: bytes pass as sent when the rates agree, else as noise."""
+
+    def __init__(self, board_bps: float, seed: int = 0) -> None:
+        self.board_bps = board_bps
+        self._rngs = random.Random(seed), random.Random(seed + 1)  # each way's damage by its byte count
+
+    def carry(self, data: bytes, host_bps: float, to_board: bool) -> bytes:
+        rng = self._rngs[to_board]
+        off = abs(host_bps / self.board_bps - 1.0)
+        if not data or off <= UART_TOLERANCE:
+            return data
+        if off >= UART_LIMIT:
+            ratio = self.board_bps / host_bps if to_board else host_bps / self.board_bps
+            return rng.randbytes(max(1, round(len(data) * ratio)))
+        chance = (off - UART_TOLERANCE) / (UART_LIMIT - UART_TOLERANCE)
+        return bytes(rng.randrange(256) if rng.random() < chance else b for b in data)
 
 
 class PtyBridge:
@@ -61,6 +97,7 @@ class PtyBridge:
         os.set_blocking(self._master, False)
         self.path = os.ttyname(self._slave)
         self.lock = threading.Lock()
+        self.line = Line(host_bps)
         self.dropped = 0  # bytes the board sent that no host took
         self.slipped = 0.0  # s the board's clock fell behind the wall clock (this process starved)
         self._stop = threading.Event()
@@ -107,9 +144,10 @@ class PtyBridge:
                     data = os.read(self._master, BLOCK)
                 except BlockingIOError:
                     pass
+            host_bps = line_rate(self._slave)
             with self.lock:
                 if data:
-                    self.sim.write(data)  # reaches the core from the board's now on
+                    self.sim.write(self.line.carry(data, host_bps, True))  # reaches the core from the board's now on
                 target = time.monotonic() - wall0
                 if target - board.now > MAX_LAG_S:
                     # This process was not scheduled for a while: the board's time slips
@@ -120,7 +158,7 @@ class PtyBridge:
                 board.run_until(target)
                 n = self.sim.in_waiting
                 if n:
-                    pending += self.sim.read(n)
+                    pending += self.line.carry(self.sim.read(n), host_bps, False)
             if pending:
                 try:
                     pending = pending[os.write(self._master, pending):]
