@@ -190,9 +190,12 @@ def test_unexpected_error_mid_climb_ends_in_hold(monkeypatch, tmp_path, capsys, 
 
 
 @pytest.mark.parametrize("option, name, why", [
-    ("--summary-json", "/tmp/helisnake-nodir/x.json", "No such file or directory"),
-    ("--log", "/tmp/helisnake-nodir/x.csv", "No such file or directory"),
-    ("--capture", "/tmp/helisnake-nodir/x.txt", "No such file or directory"),
+    # a missing directory is made (cli/outputs.py make_parent); one that cannot be is refused
+    ("--summary-json", "/proc/helisnake-nodir/x.json",
+     "cannot make its directory /proc/helisnake-nodir: No such file or directory"),
+    ("--log", "/proc/helisnake-nodir/x.csv", "cannot make its directory /proc/helisnake-nodir: No such file or directory"),
+    ("--capture", "/proc/helisnake-nodir/x.txt",
+     "cannot make its directory /proc/helisnake-nodir: No such file or directory"),
     ("--log", "/dev/full", "No space left on device"),
     ("--capture", "/dev/full", "No space left on device"),
     ("--summary-json", "/dev/full", "No space left on device"),

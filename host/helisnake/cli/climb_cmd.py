@@ -23,6 +23,7 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import IO, TYPE_CHECKING, Any, TypeVar
 
+from helisnake.cli.outputs import make_parent
 from helisnake.cli.plan_cmd import add_grip_arguments, finite_float
 from helisnake.cli.port_arg import add_port_argument, announce, port_of
 from helisnake.controller.health import Fault, FaultKind, HealthLimits
@@ -205,6 +206,7 @@ def open_output(option: str, name: str, newline: str | None = None) -> IO[str]:
     """Open an output file for writing before any motion, or refuse it in one line."""
     if not name:
         raise ConfigError(f"{option}: empty file name")
+    make_parent(option, name)
     try:
         return open(name, "w", newline=newline)  # noqa: SIM115 - closed by the caller's ExitStack
     except OSError as e:
@@ -341,6 +343,7 @@ def _ros_observers(args: argparse.Namespace, stack: ExitStack, robot: Robot, pla
     rec = None
     simulated_time = not isinstance(link.clock, RealClock)  # then /clock carries it
     if args.record:
+        make_parent("--record", args.record)
         rec = McapRecorder(args.record, robot, plan, link, stamp0, truth if hook else None, simulated_time)
         stack.callback(rec.close)
         out.append(rec)

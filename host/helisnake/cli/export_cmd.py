@@ -10,6 +10,7 @@ import argparse
 import time
 from pathlib import Path
 
+from helisnake.cli.outputs import make_parent
 from helisnake.cli.plan_cmd import MAX_LINKS, finite_float, links_arg, robot_from_args
 from helisnake.errors import ConfigError
 
@@ -49,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
         text = robot_mjcf(robot)
     elapsed = time.perf_counter() - start
     out = Path(args.output)
+    make_parent("-o", out)
     try:
         out.write_text(text)
     except OSError as e:

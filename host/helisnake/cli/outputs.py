@@ -1,9 +1,13 @@
-"""The image files `plot` and `report` write: the name the user gave, or a refusal.
+"""The files the commands write: the name the user gave, or a refusal.
+
+Every output file's missing parent directories are created (`make_parent`): climb's and
+descend's --record, --log, --summary-json and --capture, `export -o`, `sweep -o`, and the
+PNGs of `plot` and `report` (`sweep report -o DIR` makes DIR).
 
 matplotlib appends ".png" to a name without a suffix and picks the format from any
 other suffix, so `-o DIR` wrote DIR.png and `-o r.txt` failed deep inside it. Here
-a name must end in .png, must not be a directory, and its parent directories are
-created; the file written is exactly the one named."""
+a name must end in .png and must not be a directory; the file written is exactly the
+one named."""
 
 from __future__ import annotations
 
@@ -11,6 +15,16 @@ from collections.abc import Callable
 from pathlib import Path
 
 from helisnake.errors import ConfigError
+
+
+def make_parent(option: str, name: str | Path) -> None:
+    """Create the missing parent directories of output `name`; one line when they cannot be."""
+    parent = Path(name).parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"cannot write {option} {name}: cannot make its directory {parent}: "
+                          f"{e.strerror or e}") from None
 
 
 def png_output(name: str) -> Path:
@@ -29,8 +43,8 @@ def write_png(name: str, draw: Callable[[Path], object]) -> tuple[Path, object]:
     """Check `name`, create its parent directories and run `draw(path)`, which saves
     the PNG there; OSError becomes one line naming the file."""
     path = png_output(name)
+    make_parent("-o", path)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         return path, draw(path)
     except OSError as e:
         raise ConfigError(f"cannot write {path}: {e.strerror or e}") from None

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from helisnake.cli.outputs import make_parent
 from helisnake.errors import ConfigError
 
 META = b"helisnake.sweep"  # the file's key-value metadata: which spec and code wrote it
@@ -95,8 +96,8 @@ def open_results(path: str | Path, meta: dict[str, Any], resume: bool) -> Result
             raise ConfigError(f"--resume {path}: written by helisnake {old.get('code')}, this is "
                               f"{meta['code']}; its rows would not be this code's: run without --resume")
     results = Results(path, meta, rows)
+    make_parent("-o", path)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)  # as `plot` and `report` make theirs
         results.flush()
     except OSError as e:
         raise ConfigError(f"cannot write -o {path}: {e.strerror or e}") from None
