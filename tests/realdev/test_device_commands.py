@@ -113,6 +113,46 @@ def test_ctrl_c_mid_climb_on_simavr_in_real_time(tmp_path):
         assert s["in_hold"] and "left in hold" in lines[0]
 
 
+@pytest.mark.skipif(not ELF.exists(), reason="needs `make firmware`")
+def test_servo_setup_on_simavr_in_real_time_one_servo_per_prompt(tmp_path):
+    """bring-up §3 on the real firmware paced to the wall clock: an empty bus, each prompt
+    answered with Enter; the simulated bus gets the factory-fresh servo asked for (as sim://
+    plugs one in), and the firmware's passthrough provisions it."""
+    pytest.importorskip("helisnake.sim._simavr")
+    robot = tmp_path / "robot.toml"
+    robot.write_text("links = 3\n")
+    cmd = Command("servo", "setup", "--port", "simavr://?speed=realtime&servos=none", "--robot", str(robot),
+                  "--ids", "0-3", stdin=True)
+    assert cmd.read_until("\n").startswith("simulation: simavr://?speed=realtime&servos=none is a simulated "
+                                            "bridge")
+    ids = []
+    for n in range(1, 10):
+        prompt = cmd.read_until("then press Enter ", timeout=60).splitlines()[-1]
+        assert prompt.startswith(f"[{n}/9] connect the ")
+        ids.append(int(prompt.split("(it becomes id ")[1].split(")")[0]))
+        cmd.send("\n")
+        done = cmd.read_until("read back\n", timeout=60)
+        assert f": id {ids[-1]}, 1000000 bit/s (baud value 1)" in done, done
+    assert cmd.finish(timeout=120) == 0, cmd.err
+    assert sorted(ids) == [1, 2, 3, 4, 5, 6, 21, 22, 23]
+    assert "robot checked: all 9 servos" in cmd.out and "at 1000000 bit/s" in cmd.out
+
+
+@pytest.mark.skipif(not ELF.exists(), reason="needs `make firmware`")
+def test_ctrl_c_during_servo_setup_on_simavr_in_real_time(tmp_path):
+    pytest.importorskip("helisnake.sim._simavr")
+    robot = tmp_path / "robot.toml"
+    robot.write_text("links = 3\n")
+    cmd = Command("servo", "setup", "--port", "simavr://?speed=realtime&servos=none", "--robot", str(robot),
+                  "--ids", "0-3", stdin=True)
+    cmd.read_until("[1/9] connect the ", timeout=60)
+    cmd.send("\n")
+    cmd.read_until("[2/9] connect the ", timeout=60)  # the first one provisioned, at the next prompt
+    cmd.proc.send_signal(signal.SIGINT)
+    assert cmd.finish() == 130
+    assert cmd.err.count("\n") == 1 and "Traceback" not in cmd.err, cmd.err
+
+
 # A wrong --host-baud on the device: a link fault, never the servos'. The pty's far end
 # garbles bytes as two UARTs at different rates do (sim/pty_bridge.py Line): far off, the
 # bridge never hears a frame and stays silent; a little off, frames arrive damaged (the

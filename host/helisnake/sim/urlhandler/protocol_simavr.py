@@ -35,7 +35,7 @@ from helisnake.errors import ConfigError
 from helisnake.link.clock import VirtualClock
 from helisnake.sim.bus import VirtualBus, default_bus
 from helisnake.sim.port import BusCapture
-from helisnake.sim.servo import dx117
+from helisnake.sim.servo import dx117, rx28
 from helisnake.sim.simavr_board import DEFAULT_ELF, ROOT, BoardError, SimavrBoard
 from helisnake.sim.urlhandler.options import Number, Option, Query, Text, choice, parse_query, usage
 from helisnake.sim.world import OPTIONS as WORLD_OPTIONS, World, world_from
@@ -182,6 +182,13 @@ class Serial(SerialBase):
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="simavr-board", daemon=True)
         self._thread.start()
+
+    def plug_in(self, model: str) -> None:
+        """Connect one factory-fresh servo (id 1, 57143 bit/s) of `model` ("dx117" or
+        "rx28") to the running board's bus, as at each step of `servo setup` (sim.port
+        PluggablePort, as sim://)."""
+        with self.lock:
+            self.bus.servos.append((dx117 if model == "dx117" else rx28)(1, 34))
 
     def capture_bus(self, capture: BusCapture) -> None:
         """Every bus packet to `capture` (SimulatedPort); replaces a ?capture=FILE writer."""
