@@ -516,9 +516,11 @@ def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResu
     try:
         with stopper:
             try:
-                return climber.run(origin=job.origin)
+                result = climber.run(origin=job.origin)
             finally:
                 job.signum = stopper.signum
+        _loop_line(climber)
+        return result
     except CheckFailed:
         # refused before any motion: the summary still says what happened
         if job.summary_file is not None:
@@ -530,6 +532,15 @@ def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResu
         print(f"helisnake: error: stopped twice during {phase}; HOLD was "
               f"{'acknowledged' if climber.result.in_hold else 'NOT confirmed'}", file=sys.stderr)
         return CTRL_C_EXIT
+
+
+def _loop_line(climber: Any) -> None:
+    """On the wall clock: how late the cycles started (controller/schedule.py), and at what priority."""
+    late, priority = climber.schedule.late, climber.priority
+    if priority is None or not late.n:
+        return
+    print(f"loop: {late.n} cycles started p99 {late.quantile(0.99) * 1e3:.2f} ms, at most "
+          f"{late.max_s * 1e3:.2f} ms after their deadlines, at {priority.detail}")
 
 
 def _summarise(args: argparse.Namespace, job: _Job, result: ClimbResult) -> int:
