@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections import Counter
 from typing import Any
 
@@ -74,10 +75,12 @@ def _sweep(args: argparse.Namespace) -> int:
     print(f"sweep {spec.name}: {len(keyed)} cases ({len(keyed) - len(todo)} already in {args.output}), "
           f"on {engine.where}", flush=True)
     stopped = ""  # why the sweep ended before its last case
+    handed = last = time.perf_counter()
     try:
         engine.start(todo)
         with _progress(len(keyed), len(keyed) - len(todo), _counts(counts)) as bar:
             for key, row in engine.finished():
+                last = time.perf_counter()
                 if isinstance(row, Exception):
                     failed.append(f"{type(row).__name__}: {row}")
                     continue
@@ -103,6 +106,11 @@ def _sweep(args: argparse.Namespace) -> int:
         return 130 if stopped == "interrupted" else 1
     for line in failed[:3]:
         print(f"helisnake: error: a case failed: {line}", file=sys.stderr)
+    if todo:
+        # the engine's throughput: from the hand-over to the last row, its start-up (imports,
+        # connecting to a scheduler) before it; docs/sweep.md
+        print(f"ran {len(todo)} cases in {last - handed:.2f} s on {engine.where} "
+              f"({(last - handed) / len(todo):.3f} s of wall time per case)")
     print(f"{_kept(results, keyed)}: {_counts(counts)}")
     return 1 if failed else 0
 
