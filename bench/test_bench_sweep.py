@@ -8,10 +8,11 @@
 - a Dask cluster (a scheduler and two single-threaded workers on this machine, as
   docs/sweep.md starts them) against the local pool of two (the best pool on 2 cores), in
   throughput once each is running: the wall time from handing the cases over to the last
-  row, which the sweep prints (`ran N cases in X s`): >= 0.9x. Before that, a Dask sweep
-  imports distributed and connects (0.6 s of CPU, ~1 s of wall on an idle machine, against
-  8 cases of ~12 s on two workers: that fixed cost, not the engine, had made it 0.89x);
-  the whole commands' ratio is printed beside it.
+  row, which the sweep prints (`ran N cases in X s`): >= 0.9x. Before the hand-over a Dask
+  sweep imports distributed (0.56 s of CPU) and connects, a fixed cost the pool has not,
+  against 8 cases of ~12 s on two workers; the engines themselves hand out work alike (8
+  tasks that only sleep, 2 workers: 11.19-11.30 s on the cluster, 11.29 s in the pool). The
+  whole commands' ratio is printed beside it (docs/sweep.md).
 
 The cases are the envelope's (0.1 m climbs, 3 s watched in hold) on the poles the paper's
 robot climbs at 15°. Per-case CPU is printed too: docs/sweep.md's 10,000-case figures scale
