@@ -85,8 +85,10 @@ def test_bench_climb_loop_keeps_its_rate_on_the_wall_clock():
 
     import numpy as np
 
+    from tests.realdev.conftest import _device_priority  # a real bridge has a CPU of its own
+
     bridge = subprocess.Popen([sys.executable, "-m", "helisnake.sim.pty_bridge"], stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True)
+                              stdout=subprocess.PIPE, text=True, preexec_fn=_device_priority)
     try:
         path = bridge.stdout.readline().strip()
         robot = default_robot()
