@@ -5,9 +5,8 @@ Single-threaded by design: bytes are read only while the owner waits or polls.
 
 The line check: of every LINE_WINDOW bytes that arrive, more than GARBLED_SHARE outside
 good frames is a line whose rate is not the bridge's (a wrong --host-baud garbles every
-byte) or a damaged line, and raises LinkGarbled, a link fault: left to itself it shows as
-the servos' (telemetry that never decodes: "did not answer"; goals that never arrive:
-"joints did not reach the coil"). A healthy line loses at most a frame cut by a bridge reset
+byte) or a damaged line, and raises LinkGarbled, a link fault: left to itself it would
+show as the servos' (goals that never arrive: "joints did not reach the coil"). A healthy line loses at most a frame cut by a bridge reset
 (MAX_WIRE bytes, 17 % of a window); a servo that does not answer still sends good frames."""
 
 from __future__ import annotations
