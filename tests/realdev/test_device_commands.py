@@ -111,3 +111,81 @@ def test_ctrl_c_mid_climb_on_simavr_in_real_time(tmp_path):
     assert s["finished"] and s["faults"][0]["kind"] == "interrupted" and s["phases"][-1]["name"] == "hold"
     if os.getloadavg()[0] <= (os.cpu_count() or 1):
         assert s["in_hold"] and "left in hold" in lines[0]
+
+
+@pytest.mark.skipif(not ELF.exists(), reason="needs `make firmware`")
+def test_servo_setup_on_simavr_in_real_time_one_servo_per_prompt(tmp_path):
+    """bring-up §3 on the real firmware paced to the wall clock: an empty bus, each prompt
+    answered with Enter; the simulated bus gets the factory-fresh servo asked for (as sim://
+    plugs one in), and the firmware's passthrough provisions it."""
+    pytest.importorskip("helisnake.sim._simavr")
+    robot = tmp_path / "robot.toml"
+    robot.write_text("links = 3\n")
+    cmd = Command("servo", "setup", "--port", "simavr://?speed=realtime&servos=none", "--robot", str(robot),
+                  "--ids", "0-3", stdin=True)
+    assert cmd.read_until("\n").startswith("simulation: simavr://?speed=realtime&servos=none is a simulated "
+                                            "bridge")
+    ids = []
+    for n in range(1, 10):
+        prompt = cmd.read_until("then press Enter ", timeout=60).splitlines()[-1]
+        assert prompt.startswith(f"[{n}/9] connect the ")
+        ids.append(int(prompt.split("(it becomes id ")[1].split(")")[0]))
+        cmd.send("\n")
+        done = cmd.read_until("read back\n", timeout=60)
+        assert f": id {ids[-1]}, 1000000 bit/s (baud value 1)" in done, done
+    assert cmd.finish(timeout=120) == 0, cmd.err
+    assert sorted(ids) == [1, 2, 3, 4, 5, 6, 21, 22, 23]
+    assert "robot checked: all 9 servos" in cmd.out and "at 1000000 bit/s" in cmd.out
+
+
+@pytest.mark.skipif(not ELF.exists(), reason="needs `make firmware`")
+def test_ctrl_c_during_servo_setup_on_simavr_in_real_time(tmp_path):
+    pytest.importorskip("helisnake.sim._simavr")
+    robot = tmp_path / "robot.toml"
+    robot.write_text("links = 3\n")
+    cmd = Command("servo", "setup", "--port", "simavr://?speed=realtime&servos=none", "--robot", str(robot),
+                  "--ids", "0-3", stdin=True)
+    cmd.read_until("[1/9] connect the ", timeout=60)
+    cmd.send("\n")
+    cmd.read_until("[2/9] connect the ", timeout=60)  # the first one provisioned, at the next prompt
+    cmd.proc.send_signal(signal.SIGINT)
+    assert cmd.finish() == 130
+    assert cmd.err.count("\n") == 1 and "Traceback" not in cmd.err, cmd.err
+
+
+# A wrong --host-baud on the device: a link fault, never the servos'. The pty's far end
+# garbles bytes as two UARTs at different rates do (sim/pty_bridge.py Line): far off, the
+# bridge never hears a frame and stays silent; a little off, frames arrive damaged (the
+# line check: bytes per window against the bytes good frames account for).
+SERVO_BLAME = ("did not answer", "did not reach", "servo_timeout", "servo_error", "overload", "error 0x")
+
+
+@pytest.mark.parametrize("host_baud, says", [
+    (57600, r"is silent: no IDENTIFY to HELLO .*check power, cable and baud rate \(57600 bit/s\)"),
+    (255_300, r"do not decode: \d+ of \d+ outside good frames, so the line's rate is not the bridge's "
+              r"\(the host's is 255300 bit/s, the firmware's default 250000: check --host-baud\)"),
+    (255_150, r"do not decode: .*check --host-baud"),
+])
+def test_a_wrong_host_baud_is_a_link_fault_not_the_joints(bridge, tmp_path, host_baud, says):
+    import re
+    b = bridge()
+    summary = tmp_path / "s.json"
+    cmd = Command("climb", "--port", b.path, "--host-baud", str(host_baud), "--height", "0.05",
+                  "--summary-json", str(summary))
+    assert cmd.finish() == 1
+    lines = cmd.err.splitlines()
+    assert len(lines) == 1 and "link lost during" in lines[0] and re.search(says, lines[0]), cmd.err
+    faults = json.loads(summary.read_text())["faults"]
+    assert faults and {f["kind"] for f in faults} <= {"link_lost"}, faults
+    assert not any(word in cmd.out + cmd.err for word in SERVO_BLAME), cmd.out[-600:]
+
+
+def test_a_joint_that_does_not_answer_is_still_the_joints(bridge, tmp_path):
+    """The other side of the line check: a silent servo sends good frames (answered=False)."""
+    b = bridge("silent=5&silent_at=3")
+    summary = tmp_path / "s.json"
+    cmd = Command("climb", "--port", b.path, "--height", "0.5", "--summary-json", str(summary))
+    assert cmd.finish() == 1
+    faults = json.loads(summary.read_text())["faults"]
+    assert faults[0]["kind"] == "servo_timeout" and "(id 5) did not answer" in faults[0]["message"], faults
+    assert "do not decode" not in cmd.out + cmd.err

@@ -23,6 +23,7 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import IO, TYPE_CHECKING, Any, TypeVar
 
+from helisnake.cli.outputs import make_parent
 from helisnake.cli.plan_cmd import add_grip_arguments, finite_float
 from helisnake.cli.port_arg import add_port_argument, announce, port_of
 from helisnake.controller.health import Fault, FaultKind, HealthLimits
@@ -205,6 +206,7 @@ def open_output(option: str, name: str, newline: str | None = None) -> IO[str]:
     """Open an output file for writing before any motion, or refuse it in one line."""
     if not name:
         raise ConfigError(f"{option}: empty file name")
+    make_parent(option, name)
     try:
         return open(name, "w", newline=newline)  # noqa: SIM115 - closed by the caller's ExitStack
     except OSError as e:
@@ -341,6 +343,7 @@ def _ros_observers(args: argparse.Namespace, stack: ExitStack, robot: Robot, pla
     rec = None
     simulated_time = not isinstance(link.clock, RealClock)  # then /clock carries it
     if args.record:
+        make_parent("--record", args.record)
         rec = McapRecorder(args.record, robot, plan, link, stamp0, truth if hook else None, simulated_time)
         stack.callback(rec.close)
         out.append(rec)
@@ -513,9 +516,11 @@ def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResu
     try:
         with stopper:
             try:
-                return climber.run(origin=job.origin)
+                result = climber.run(origin=job.origin)
             finally:
                 job.signum = stopper.signum
+        _loop_line(climber)
+        return result
     except CheckFailed:
         # refused before any motion: the summary still says what happened
         if job.summary_file is not None:
@@ -527,6 +532,15 @@ def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResu
         print(f"helisnake: error: stopped twice during {phase}; HOLD was "
               f"{'acknowledged' if climber.result.in_hold else 'NOT confirmed'}", file=sys.stderr)
         return CTRL_C_EXIT
+
+
+def _loop_line(climber: Any) -> None:
+    """On the wall clock: how late the cycles started (controller/schedule.py), and at what priority."""
+    late, priority = climber.schedule.late, climber.priority
+    if priority is None or not late.n:
+        return
+    print(f"loop: {late.n} cycles started p99 {late.quantile(0.99) * 1e3:.2f} ms, at most "
+          f"{late.max_s * 1e3:.2f} ms after their deadlines, at {priority.detail}")
 
 
 def _summarise(args: argparse.Namespace, job: _Job, result: ClimbResult) -> int:
