@@ -29,6 +29,7 @@ help:
 	@echo "make flash-serial PORT=...           a new application over the host link (its bootloader)"
 	@echo "make eeprom-reset PROGRAMMER=... PORT=...   erase the bridge's stored config"
 	@echo "make fuzz [FUZZ_SECONDS=60]           libFuzzer on the firmware core"
+	@echo "make mutation [MODULES=...]          the mutation gate on the host's safety code (docs/mutation.md)"
 	@echo "make capture    a readable bus/host capture of the emulated board"
 	@echo "make native     the firmware core as a Python module (sim://)"
 	@echo "make setup      Debian packages and .venv only"

@@ -1,0 +1,15 @@
+# The mutation gate (docs/mutation.md): cosmic-ray mutates each guarded module of the host in a
+# copy of the tree and runs the tests that guard it (pyproject.toml [tool.helisnake.mutation]);
+# a score per module, every survivor, and a failure below a module's target. Not part of
+# `make test` (it takes tens of minutes); `make bench` runs it. `make mutation MODULES="monitor
+# planner"` runs a few. cosmic-ray goes into the venv from the `mutation` extra.
+MODULES ?=
+BENCH_TARGETS += mutation
+.PHONY: mutation
+mutation: $(VENV)/.mutation-stamp native
+	nice -n 10 $(PY) scripts/mutation.py $(MODULES)
+
+$(VENV)/.mutation-stamp: $(VENV)/.stamp pyproject.toml
+	@scripts/step.sh pip-mutation "the mutation tool (cosmic-ray) into $(VENV)" \
+	  $(PY) -m pip install -e '.[test,plot,mutation]'
+	@touch $@

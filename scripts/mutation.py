@@ -1,0 +1,220 @@
+#!/usr/bin/env python3
+"""`make mutation`: cosmic-ray over the modules that keep the robot on the pole, each module
+against the tests that guard it (the table is pyproject.toml's [tool.helisnake.mutation]).
+
+Why cosmic-ray and these operators: docs/mutation.md. The run mutates a copy of the tree
+(build/mutation/tree, imported first through PYTHONPATH), never the working tree, so a run
+stopped half way leaves no mutant behind and editing while it runs is safe.
+
+Usage: scripts/mutation.py [MODULE ...]   (a module is its path under host/helisnake, its
+file name or its stem: `monitor`, `link/client.py`). Prints a score per module and every
+survivor; exits 1 if a module is below its target, 2 on bad input or a failing baseline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = Path("host/helisnake")
+OUT = ROOT / "build" / "mutation"
+TREE = OUT / "tree"
+# what the copy leaves out: the venv, history and builds the guarding tests do not use
+NOT_COPIED = {".venv", ".git", "build", "out", "mutants", "__pycache__", ".pytest_cache",
+              ".hypothesis"}
+
+# The operators kept, one or two faults per site as a reviewer would write them (docs/mutation.md):
+# arithmetic swapped with its inverse, a comparison's boundary moved and its sense reversed,
+# a sign or a `not` dropped, and/or swapped, a constant ±1, a loop or an except that never runs.
+# cosmic-ray's other replacements (a + b -> a ** b, a < b -> a is b, ...) are mostly crashes or
+# type errors that any test kills; they would triple the run for no information.
+BINARY_KEPT = ("Add_Sub", "Sub_Add", "Mul_Div", "Div_Mul", "FloorDiv_Div", "Mod_FloorDiv",
+               "Pow_Mul", "BitOr_BitAnd", "BitAnd_BitOr", "BitXor_BitOr", "LShift_RShift",
+               "RShift_LShift")
+COMPARISON_KEPT = ("Lt_LtE", "Lt_GtE", "LtE_Lt", "LtE_Gt", "Gt_GtE", "Gt_LtE", "GtE_Gt",
+                   "GtE_Lt", "Eq_NotEq", "NotEq_Eq", "Is_IsNot", "IsNot_Is")
+UNARY_KEPT = ("USub_UAdd", "Delete_Not")
+EXCLUDED = [
+    rf"core/ReplaceBinaryOperator_(?!({'|'.join(BINARY_KEPT)})$)",
+    rf"core/ReplaceComparisonOperator_(?!({'|'.join(COMPARISON_KEPT)})$)",
+    rf"core/ReplaceUnaryOperator_(?!({'|'.join(UNARY_KEPT)})$)",
+    r"core/VariableReplacer", r"core/VariableInserter",
+]
+# -x: a killed mutant costs its first failing test only; the plugins left out cost a second
+# of start-up per mutant (hypothesis' tests run without its pytest plugin)
+PYTEST = ["-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-p", "no:benchmark",
+          "-p", "no:hypothesispytest", "-o", "addopts=", "-W", "ignore"]
+
+
+@dataclass(frozen=True)
+class Guarded:
+    module: str            # path under host/helisnake
+    tests: tuple[str, ...]
+    target: float | None   # share of mutants that must be killed, None: reported only
+
+    @property
+    def name(self) -> str:
+        return self.module.removesuffix(".py").replace("/", ".")
+
+
+def table() -> list[Guarded]:
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["helisnake"]["mutation"]
+    return [Guarded(m, tuple(v["tests"]), v.get("target")) for m, v in data["modules"].items()]
+
+
+def select(rows: list[Guarded], wanted: list[str]) -> list[Guarded]:
+    if not wanted:
+        return rows
+    picked = []
+    for w in wanted:
+        hits = [r for r in rows if w in (r.module, r.module.removesuffix(".py"), Path(r.module).name,
+                                         Path(r.module).stem, r.name)]
+        if not hits:
+            sys.exit(f"mutation: no guarded module {w!r}; the table has "
+                     f"{', '.join(Path(r.module).stem for r in rows)}")
+        picked += [h for h in hits if h not in picked]
+    return picked
+
+
+def copy_tree() -> None:
+    """The tree the mutants live in; the native modules built in host/ come along."""
+    if TREE.exists():
+        shutil.rmtree(TREE)
+    shutil.copytree(ROOT, TREE, ignore=lambda d, names: [n for n in names if n in NOT_COPIED],
+                    symlinks=True)
+
+
+def env() -> dict[str, str]:
+    e = dict(os.environ)
+    e["PYTHONPATH"] = str(TREE / "host") + os.pathsep + e.get("PYTHONPATH", "")
+    e["PYTHONDONTWRITEBYTECODE"] = "1"
+    return e
+
+
+def test_command(g: Guarded) -> list[str]:
+    return [sys.executable, *PYTEST, *g.tests]
+
+
+def cosmic_ray(*args: str) -> None:
+    exe = Path(sys.executable).parent
+    subprocess.run([str(exe / args[0]), *args[1:]], cwd=TREE, env=env(), check=True,
+                   stdout=subprocess.DEVNULL)
+
+
+def config(g: Guarded, timeout: float) -> str:
+    lines = ["[cosmic-ray]",
+             f"module-path = {json.dumps(str(PACKAGE / g.module))}",
+             f"timeout = {timeout:.0f}",
+             "excluded-modules = []",
+             f"test-command = {json.dumps(shlex.join(test_command(g)))}",
+             "[cosmic-ray.distributor]",
+             'name = "local"',
+             "[cosmic-ray.filters.operators-filter]",
+             f"exclude-operators = {json.dumps(EXCLUDED)}"]
+    return "\n".join(lines) + "\n"
+
+
+def baseline(g: Guarded) -> float:
+    """The guarding tests on the unmutated tree: they must pass; their time sets the timeout."""
+    start = time.monotonic()
+    run = subprocess.run(test_command(g), cwd=TREE, env=env(), capture_output=True, text=True)
+    took = time.monotonic() - start
+    if run.returncode != 0:
+        tail = "\n".join((run.stdout + run.stderr).strip().splitlines()[-15:])
+        sys.exit(f"mutation: {g.module}'s tests fail before any mutation:\n{tail}")
+    return took
+
+
+@dataclass
+class Score:
+    killed: int
+    total: int
+    survivors: list[str]
+    seconds: float
+
+    @property
+    def share(self) -> float:
+        return self.killed / self.total if self.total else 1.0
+
+
+def survivor_line(g: Guarded, mutation, diff: str) -> str:
+    line = mutation.start_pos[0]
+    changed = [d[1:].strip() for d in diff.splitlines() if d.startswith("+") and not d.startswith("+++")]
+    return f"  {g.module}:{line}  {mutation.operator_name.removeprefix('core/')}  ->  {' / '.join(changed)}"
+
+
+def run(g: Guarded) -> Score:
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import TestOutcome, WorkerOutcome
+
+    took = baseline(g)
+    cfg, db = OUT / f"{g.name}.toml", OUT / f"{g.name}.sqlite"
+    cfg.write_text(config(g, timeout=max(20.0, 5 * took)))
+    db.unlink(missing_ok=True)
+    cosmic_ray("cosmic-ray", "init", str(cfg), str(db))
+    cosmic_ray("cr-filter-operators", str(db), str(cfg))
+    cosmic_ray("cr-filter-pragma", str(db))
+    with use_db(str(db), WorkDB.Mode.open) as wdb:
+        pending = wdb.num_work_items - wdb.num_results
+    print(f"{g.module}: {pending} mutants against {len(g.tests)} test file(s), "
+          f"baseline {took:.1f} s, about {pending * took / 60:.0f} min", flush=True)
+    start = time.monotonic()
+    cosmic_ray("cosmic-ray", "exec", str(cfg), str(db))
+    seconds = time.monotonic() - start
+    killed = total = 0
+    survivors = []
+    with use_db(str(db), WorkDB.Mode.open) as wdb:
+        for item, result in wdb.completed_work_items:
+            if result.worker_outcome == WorkerOutcome.SKIPPED:
+                continue
+            total += 1
+            if result.test_outcome == TestOutcome.SURVIVED:
+                survivors.append(survivor_line(g, item.mutations[0], result.diff or ""))
+            else:
+                killed += 1
+    survivors.sort(key=lambda s: int(s.split(":")[1].split()[0]))
+    return Score(killed, total, survivors, seconds)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("modules", nargs="*", help="guarded modules to run (default: all)")
+    args = ap.parse_args(argv)
+    rows = select(table(), args.modules)
+    OUT.mkdir(parents=True, exist_ok=True)
+    copy_tree()
+    scores: dict[str, tuple[Guarded, Score]] = {}
+    begin = time.monotonic()
+    for g in rows:
+        s = run(g)
+        scores[g.module] = (g, s)
+        print(f"{g.module}: {s.killed}/{s.total} killed ({s.share:.1%}) in {s.seconds / 60:.1f} min", flush=True)
+        for line in s.survivors:
+            print(line, flush=True)
+    print(f"\nmutation score per module ({(time.monotonic() - begin) / 60:.1f} min):")
+    below = []
+    for g, s in scores.values():
+        verdict = "" if g.target is None else ("  ok" if s.share >= g.target else "  BELOW")
+        target = "reported" if g.target is None else f"target {g.target:.0%}"
+        print(f"  {g.module:28s} {s.killed:4d}/{s.total:<4d} {s.share:6.1%}  {len(s.survivors):3d} survive  "
+              f"({target}){verdict}")
+        if g.target is not None and s.share < g.target:
+            below.append(g.module)
+    if below:
+        print(f"mutation: below target: {', '.join(below)}")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
