@@ -154,8 +154,10 @@ class Monitor:
         while len(self._odo) > 1 and self._odo[1][0] <= t - lim.window:
             self._odo.popleft()
         t0, odo0 = self._odo[0]
-        if t0 > t - lim.window or t0 < self._drive_start:
-            return None  # not a whole window of this drive yet
+        # not a whole window of this drive yet (start_drive empties the window, so every sample
+        # in it is this drive's: a bound on the drive's start here was redundant, an equivalent mutant)
+        if t0 > t - lim.window:
+            return None
         done = (odometry - odo0) / (t - t0)
         if done / self._speed < lim.min_progress:
             return Fault(FaultKind.NO_PROGRESS, f"{self._phase}: odometry advanced {done * 60:+.3f} m/min "
