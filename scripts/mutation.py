@@ -14,6 +14,7 @@ survivor; exits 1 if a module is below its target, 2 on bad input or a failing b
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import os
 import shlex
@@ -41,8 +42,11 @@ NOT_COPIED = {".venv", ".git", "build", "out", "mutants", "__pycache__", ".pytes
 BINARY_KEPT = ("Add_Sub", "Sub_Add", "Mul_Div", "Div_Mul", "FloorDiv_Div", "Mod_FloorDiv",
                "Pow_Mul", "BitOr_BitAnd", "BitAnd_BitOr", "BitXor_BitOr", "LShift_RShift",
                "RShift_LShift")
-COMPARISON_KEPT = ("Lt_LtE", "Lt_GtE", "LtE_Lt", "LtE_Gt", "Gt_GtE", "Gt_LtE", "GtE_Gt",
-                   "GtE_Lt", "Eq_NotEq", "NotEq_Eq", "Is_IsNot", "IsNot_Is")
+# A comparison reversed (< to >=), not moved by its equality (< to <=): on a measured float
+# equality never happens (an equivalent mutant), and against a whole-number constant the
+# constant's ±1 moves the boundary the same way.
+COMPARISON_KEPT = ("Lt_GtE", "LtE_Gt", "Gt_LtE", "GtE_Lt", "Eq_NotEq", "NotEq_Eq", "Is_IsNot",
+                   "IsNot_Is")
 UNARY_KEPT = ("USub_UAdd", "Delete_Not")
 EXCLUDED = [
     rf"core/ReplaceBinaryOperator_(?!({'|'.join(BINARY_KEPT)})$)",
@@ -124,6 +128,44 @@ def config(g: Guarded, timeout: float) -> str:
     return "\n".join(lines) + "\n"
 
 
+def unjudged_spans(path: Path) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """Where a mutant means nothing: annotations (never evaluated, `from __future__ import
+    annotations`) and f-strings (a message's wording and figures: the tests read the decision,
+    the Fault's kind, servo and time, not its prose)."""
+    text = path.read_text()
+    lines = text.splitlines()
+
+    def pos(line: int, byte_col: int) -> tuple[int, int]:  # ast counts bytes, parso characters
+        return line, len(lines[line - 1].encode()[:byte_col].decode())
+
+    spans = []
+    for node in ast.walk(ast.parse(text)):
+        parts: list[ast.AST | None] = []
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            args = node.args
+            parts = [a.annotation for a in args.posonlyargs + args.args + args.kwonlyargs]
+            parts += [args.vararg and args.vararg.annotation, args.kwarg and args.kwarg.annotation, node.returns]
+        elif isinstance(node, ast.AnnAssign):
+            parts = [node.annotation]
+        elif isinstance(node, ast.JoinedStr):
+            parts = [node]
+        spans += [(pos(p.lineno, p.col_offset), pos(p.end_lineno, p.end_col_offset)) for p in parts if p is not None]
+    return spans
+
+
+def skip_unjudged(path: Path, db: Path) -> None:
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import WorkerOutcome, WorkResult
+
+    spans = unjudged_spans(path)
+    with use_db(str(db), WorkDB.Mode.open) as wdb:
+        for item in list(wdb.pending_work_items):
+            start = tuple(item.mutations[0].start_pos)
+            if any(a <= start < b for a, b in spans):
+                wdb.set_result(item.job_id, WorkResult(output="annotation or message",
+                                                       worker_outcome=WorkerOutcome.SKIPPED))
+
+
 def baseline(g: Guarded) -> float:
     """The guarding tests on the unmutated tree: they must pass; their time sets the timeout."""
     start = time.monotonic()
@@ -164,6 +206,7 @@ def run(g: Guarded) -> Score:
     cosmic_ray("cosmic-ray", "init", str(cfg), str(db))
     cosmic_ray("cr-filter-operators", str(db), str(cfg))
     cosmic_ray("cr-filter-pragma", str(db))
+    skip_unjudged(TREE / PACKAGE / g.module, db)
     with use_db(str(db), WorkDB.Mode.open) as wdb:
         pending = wdb.num_work_items - wdb.num_results
     print(f"{g.module}: {pending} mutants against {len(g.tests)} test file(s), "
