@@ -3,7 +3,7 @@
 against the tests that guard it (the table is pyproject.toml's [tool.helisnake.mutation]).
 
 Why cosmic-ray and these operators: docs/mutation.md. The run mutates a copy of the tree
-(build/mutation/tree, imported first through PYTHONPATH), never the working tree, so a run
+(build/mutation/tree.PID, imported first through PYTHONPATH), never the working tree, so a run
 stopped half way leaves no mutant behind and editing while it runs is safe.
 
 Usage: scripts/mutation.py [MODULE ...]   (a module is its path under host/helisnake, its
@@ -29,9 +29,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = Path("host/helisnake")
 OUT = ROOT / "build" / "mutation"
-TREE = OUT / "tree"
+TREE = OUT / f"tree.{os.getpid()}"  # one per run: two runs over different modules may overlap
 # what the copy leaves out: the venv, history and builds the guarding tests do not use
-NOT_COPIED = {".venv", ".git", "build", "out", "mutants", "__pycache__", ".pytest_cache",
+NOT_COPIED = {".venv", ".git", "build", "out", "__pycache__", ".pytest_cache",
               ".hypothesis"}
 
 # The operators kept, one or two faults per site as a reviewer would write them (docs/mutation.md):
@@ -238,12 +238,15 @@ def main(argv: list[str] | None = None) -> int:
     copy_tree()
     scores: dict[str, tuple[Guarded, Score]] = {}
     begin = time.monotonic()
-    for g in rows:
-        s = run(g)
-        scores[g.module] = (g, s)
-        print(f"{g.module}: {s.killed}/{s.total} killed ({s.share:.1%}) in {s.seconds / 60:.1f} min", flush=True)
-        for line in s.survivors:
-            print(line, flush=True)
+    try:
+        for g in rows:
+            s = run(g)
+            scores[g.module] = (g, s)
+            print(f"{g.module}: {s.killed}/{s.total} killed ({s.share:.1%}) in {s.seconds / 60:.1f} min", flush=True)
+            for line in s.survivors:
+                print(line, flush=True)
+    finally:
+        shutil.rmtree(TREE, ignore_errors=True)
     print(f"\nmutation score per module ({(time.monotonic() - begin) / 60:.1f} min):")
     below = []
     for g, s in scores.values():
