@@ -131,3 +131,92 @@ def test_progress_is_judged_over_this_drive_only():
         odo -= SPEED * 0.01
         w.read(0.01 * k)
         assert m.check(0.01 * k, "descend", w.servos, odo, GOAL) is None
+
+
+def all_read(t, wheel_torque=SHARE, joint_error=None, wheel_speed=0.0):
+    """Every servo fresh at once, as after a READ of the whole table."""
+    servos = {}
+    for i in range(N_J):
+        err = 0.0 if joint_error is None else joint_error.get(i, 0.0)
+        servos[i] = state(i, t, position=GOAL.flat[i] + err)
+    for w in range(7):
+        torque = wheel_torque(w) if callable(wheel_torque) else wheel_torque
+        servos[N_J + w] = state(N_J + w, t, speed=wheel_speed, torque=torque)
+    return servos
+
+
+@pytest.mark.parametrize("grip", [GRIP, None])
+def test_a_whole_table_read_at_once_checks_every_servo(grip):
+    """One READ brings all 25 servos in one cycle: the joints are judged, and the wheels after
+    them too (a wrong wheel sign shows whether or not there is a grip to judge the joints by)."""
+    m = Monitor(ROBOT, PHI, grip)
+    fault = None
+    for k in range(1, 100):
+        fault = m.check(0.01 * k, "settle", all_read(0.01 * k, lambda w: -SHARE if w == 6 else SHARE), 0.0, GOAL)
+        if fault is not None:
+            break
+    assert fault is not None and fault.kind == "wheel_sign" and fault.servo_id == 27
+    assert k == 2  # two consecutive samples
+
+
+def test_a_wheel_that_goes_wrong_after_good_samples_faults_on_its_second_bad_one():
+    world, m = World(wheel_speed=0.0), Monitor(ROBOT, PHI, GRIP)
+    bad_from = 1.0
+    t = 0.0
+    fault = None
+    while fault is None and t < 3.0:
+        t += 0.01
+        world.read(t)
+        if t >= bad_from and world.next == N_J + 1:  # wheel 1 just read: from now on it reads down
+            world.servos[N_J] = state(N_J, t, torque=-SHARE)
+        fault = m.check(t, "settle", world.servos, 0.0, GOAL)
+    assert fault is not None and fault.kind == "wheel_sign" and fault.servo_id == 21
+    assert t - bad_from < 0.25 + 0.25 + 0.02  # its second bad sample, a round (0.25 s) after the first
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+@pytest.mark.parametrize("joint", [0, 1])
+def test_each_axis_is_judged_by_its_own_threshold(axis, joint):
+    """Roll, pitch and yaw reach stall at different errors (the grip analysis' thresholds):
+    a joint just inside its own axis' threshold holds, just beyond it deforms."""
+    i = 3 * joint + axis
+    limit = GRIP.deforming_threshold[axis]
+    assert len(set(np.round(GRIP.deforming_threshold, 6))) == 3  # the axes differ, or this tests nothing
+    for share, faults in ((0.97, False), (1.03, True)):
+        m = Monitor(ROBOT, PHI, GRIP)
+        fault = None
+        for k in range(1, 6):
+            fault = m.check(0.01 * k, "hold", all_read(0.01 * k, joint_error={i: share * limit}), 0.0, GOAL)
+            if fault is not None:
+                break
+        if faults:
+            assert fault is not None and fault.kind == "deforming" and fault.servo_id == ROBOT.servo_ids[i]
+        else:
+            assert fault is None
+
+
+def test_a_drive_phase_not_started_is_not_judged():
+    """The climb phase entered, the wheels not yet commanded (start_drive not called), or
+    stopped at its end before the hold: no progress, stall or slip judgement, whatever odometry says."""
+    m = Monitor(ROBOT, PHI, GRIP)
+    for k in range(1, 400):
+        assert m.check(0.01 * k, "climb", all_read(0.01 * k), 0.0, GOAL) is None
+    m.start_drive(4.0, OMEGA, SPEED, 1.0)
+    m.stop_drive()
+    for k in range(400, 800):
+        assert m.check(0.01 * k, "climb", all_read(0.01 * k), 0.0, GOAL) is None
+
+
+def test_a_loaded_wheel_at_most_of_a_slow_command_is_not_stalled():
+    """Commanded 0.5 rad/s, turning at 0.4 (80 %) under 60 % of stall: slow is judged as a share
+    of the command, so this wheel keeps up; at 0.1 rad/s (20 %) it stalls."""
+    for speed, stalls in ((0.4, False), (0.1, True)):
+        m = Monitor(ROBOT, PHI, GRIP)
+        m.start_drive(0.0, 0.5, 0.5 * 0.05 * math.sin(PHI), 1.0)
+        fault = None
+        for k in range(1, 50):
+            fault = m.check(0.01 * k, "climb", all_read(0.01 * k, wheel_torque=0.6 * 3.7, wheel_speed=speed),
+                            0.5 * 0.05 * math.sin(PHI) * 0.01 * k, GOAL)
+            if fault is not None:
+                break
+        assert (fault is not None and fault.kind == "stall") == stalls, fault

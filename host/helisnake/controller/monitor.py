@@ -92,12 +92,12 @@ class Monitor:
         self._seen: dict[int, float] = {}
         self._strikes: dict[tuple[str, int], int] = {}
         self._odo: deque[tuple[float, float]] = deque()
-        self._drive_start = 0.0
+        self._drive_start = 0.0  # set by start_drive before any read (its mutants are equivalent)
         self._deadline = math.inf
         self._speed = 0.0  # m/s commanded along the pole (+ up)
         self._wheel_speed = 0.0  # rad/s commanded
         self._low_carry_since: float | None = None
-        self._phase_start = 0.0
+        self._phase_start = 0.0  # set by the first check() before any read (ditto)
         self._odd_carry_since: float | None = None
 
     def start_drive(self, t: float, wheel_speed: float, speed: float, distance: float) -> None:
@@ -151,6 +151,7 @@ class Monitor:
                          f"commanded speed × {lim.deadline_factor:g} + {lim.deadline_margin:g} s); "
                          f"odometry at {odometry:.3f} m")
         self._odo.append((t, odometry))
+        # (`> 2` is an equivalent mutant: with two samples the second is this one, at t)
         while len(self._odo) > 1 and self._odo[1][0] <= t - lim.window:
             self._odo.popleft()
         t0, odo0 = self._odo[0]
