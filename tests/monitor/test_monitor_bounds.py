@@ -220,3 +220,28 @@ def test_a_loaded_wheel_at_most_of_a_slow_command_is_not_stalled():
             if fault is not None:
                 break
         assert (fault is not None and fault.kind == "stall") == stalls, fault
+
+
+def test_a_drive_is_due_at_one_and_a_half_times_its_time_plus_3_s():
+    """0.02 m at 1 m/min is 1.2 s; the drive is due 1.2 × 1.5 + 3 = 4.8 s after its start
+    (the module docstring's rule, worked by hand), odometry never getting there."""
+    fault, t = run(World(), Monitor(ROBOT, PHI, GRIP), 10.0, odometry_speed=0.6 * SPEED, distance=0.02)
+    assert fault.kind == "no_progress" and "deadline" in fault.message
+    assert t == pytest.approx(4.8, abs=0.02)
+    fault, t = run(World(), Monitor(ROBOT, PHI, GRIP), 20.0, odometry_speed=0.6 * SPEED, distance=0.1)
+    assert t == pytest.approx(6.0 * 1.5 + 3.0, abs=0.02)  # 0.1 m: 6 s
+
+
+def test_the_limits_are_the_callers_and_stay_as_given():
+    """A caller's limits are used (three consecutive samples asked for: two are no fault), and
+    cannot be changed under a running monitor."""
+    import dataclasses
+
+    from helisnake.controller.monitor import MonitorLimits
+
+    lim = MonitorLimits(samples=3)
+    world = World(wheel_speed=0.0, wheel_torque=lambda w: -SHARE if w == 2 else SHARE)
+    fault, t = stand(world, Monitor(ROBOT, PHI, GRIP, lim), 5.0)
+    assert fault.kind == "wheel_sign" and 0.5 < t < 0.85  # the third sample of wheel 3
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        lim.samples = 1

@@ -95,7 +95,7 @@ class Monitor:
         self._drive_start = 0.0  # set by start_drive before any read (its mutants are equivalent)
         self._deadline = math.inf
         self._speed = 0.0  # m/s commanded along the pole (+ up)
-        self._wheel_speed = 0.0  # rad/s commanded
+        self._wheel_speed = 0.0  # rad/s commanded (read only driving, after start_drive: equivalent)
         self._low_carry_since: float | None = None
         self._phase_start = 0.0  # set by the first check() before any read (ditto)
         self._odd_carry_since: float | None = None
