@@ -62,3 +62,10 @@ def test_the_wheel_envelope_at_a_reduced_torque_limit_either_way():
     # driven backwards at no-load speed the motor can still push forward to the limit
     assert hi.tolist() == pytest.approx([3.7 * tl, 0.0, 3.7 * tl])
     assert lo.tolist() == pytest.approx([0.0, -3.7 * tl, -3.7 * tl])
+
+
+def test_the_slowest_moving_speed_is_slow_and_only_0_is_top_speed():
+    """Moving Speed 1 is 0.111 rpm, the slowest setting; only 0 means the servo's top speed."""
+    stride = law.profile_stride(np.array([1.0, 0.0]), 8.9, 0.01)
+    assert stride[0] == pytest.approx(0.111 * 2 * np.pi / 60 * UNITS_PER_RAD * 0.01)
+    assert stride[1] == pytest.approx(8.9 * UNITS_PER_RAD * 0.01)

@@ -59,7 +59,8 @@ class BridgeStatus:
     failsafes: int
     nacks: int
     time: float
-    config_unsaved: bool = False  # the active config is not (yet) the stored one
+    config_unsaved: bool  # the active config is not (yet) the stored one (no default: every
+    # STATUS carries it, and a default nobody used was a mutant no test could see)
 
 
 def servo_state(robot: Robot, m: Message, n_joints: int, now: float) -> ServoState:
