@@ -4,10 +4,11 @@
 # `make test` (it takes tens of minutes); `make bench` runs it. `make mutation MODULES="monitor
 # planner"` runs a few. cosmic-ray goes into the venv from the `mutation` extra.
 MODULES ?=
+MUTATION_JOBS ?= 2  # modules side by side: one per core
 BENCH_TARGETS += mutation
 .PHONY: mutation
 mutation: $(VENV)/.mutation-stamp native
-	nice -n 10 $(PY) scripts/mutation.py $(MODULES)
+	nice -n 10 $(PY) scripts/mutation.py --jobs $(MUTATION_JOBS) $(MODULES)
 
 $(VENV)/.mutation-stamp: $(VENV)/.stamp pyproject.toml
 	@scripts/step.sh pip-mutation "the mutation tool (cosmic-ray) into $(VENV)" \

@@ -3,12 +3,12 @@
 against the tests that guard it (the table is pyproject.toml's [tool.helisnake.mutation]).
 
 Why cosmic-ray and these operators: docs/mutation.md. The run mutates a copy of the tree
-(build/mutation/tree.PID, imported first through PYTHONPATH), never the working tree, so a run
+(build/mutation/tree.PID.MODULE, imported first through PYTHONPATH), never the working tree, so a run
 stopped half way leaves no mutant behind and editing while it runs is safe.
 
-Usage: scripts/mutation.py [MODULE ...]   (a module is its path under host/helisnake, its
+Usage: scripts/mutation.py [-j JOBS] [MODULE ...]   (a module is its path under host/helisnake, its
 file name or its stem: `monitor`, `link/client.py`). Prints a score per module and every
-survivor; exits 1 if a module is below its target, 2 on bad input or a failing baseline.
+survivor; exits 1 if a module is below its target, on bad input, or when a baseline fails.
 """
 
 from __future__ import annotations
@@ -23,13 +23,13 @@ import subprocess
 import sys
 import time
 import tomllib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = Path("host/helisnake")
 OUT = ROOT / "build" / "mutation"
-TREE = OUT / f"tree.{os.getpid()}"  # one per run: two runs over different modules may overlap
 # what the copy leaves out: the venv, history and builds the guarding tests do not use
 NOT_COPIED = {".venv", ".git", "build", "out", "__pycache__", ".pytest_cache",
               ".hypothesis"}
@@ -90,17 +90,20 @@ def select(rows: list[Guarded], wanted: list[str]) -> list[Guarded]:
     return picked
 
 
-def copy_tree() -> None:
-    """The tree the mutants live in; the native modules built in host/ come along."""
-    if TREE.exists():
-        shutil.rmtree(TREE)
-    shutil.copytree(ROOT, TREE, ignore=lambda d, names: [n for n in names if n in NOT_COPIED],
+def copy_tree(g: Guarded) -> Path:
+    """The tree one module's mutants live in (the native modules built in host/ come along):
+    one per module and run, so modules run side by side and two runs may overlap."""
+    tree = OUT / f"tree.{os.getpid()}.{g.name}"
+    if tree.exists():
+        shutil.rmtree(tree)
+    shutil.copytree(ROOT, tree, ignore=lambda d, names: [n for n in names if n in NOT_COPIED],
                     symlinks=True)
+    return tree
 
 
-def env() -> dict[str, str]:
+def env(tree: Path) -> dict[str, str]:
     e = dict(os.environ)
-    e["PYTHONPATH"] = str(TREE / "host") + os.pathsep + e.get("PYTHONPATH", "")
+    e["PYTHONPATH"] = str(tree / "host") + os.pathsep + e.get("PYTHONPATH", "")
     e["PYTHONDONTWRITEBYTECODE"] = "1"
     return e
 
@@ -109,9 +112,9 @@ def test_command(g: Guarded) -> list[str]:
     return [sys.executable, *PYTEST, *g.tests]
 
 
-def cosmic_ray(*args: str) -> None:
+def cosmic_ray(tree: Path, *args: str) -> None:
     exe = Path(sys.executable).parent
-    subprocess.run([str(exe / args[0]), *args[1:]], cwd=TREE, env=env(), check=True,
+    subprocess.run([str(exe / args[0]), *args[1:]], cwd=tree, env=env(tree), check=True,
                    stdout=subprocess.DEVNULL)
 
 
@@ -166,10 +169,10 @@ def skip_unjudged(path: Path, db: Path) -> None:
                                                        worker_outcome=WorkerOutcome.SKIPPED))
 
 
-def baseline(g: Guarded) -> float:
+def baseline(g: Guarded, tree: Path) -> float:
     """The guarding tests on the unmutated tree: they must pass; their time sets the timeout."""
     start = time.monotonic()
-    run = subprocess.run(test_command(g), cwd=TREE, env=env(), capture_output=True, text=True)
+    run = subprocess.run(test_command(g), cwd=tree, env=env(tree), capture_output=True, text=True)
     took = time.monotonic() - start
     if run.returncode != 0:
         tail = "\n".join((run.stdout + run.stderr).strip().splitlines()[-15:])
@@ -196,23 +199,31 @@ def survivor_line(g: Guarded, mutation, diff: str) -> str:
 
 
 def run(g: Guarded) -> Score:
+    tree = copy_tree(g)
+    try:
+        return _run(g, tree)
+    finally:
+        shutil.rmtree(tree, ignore_errors=True)
+
+
+def _run(g: Guarded, tree: Path) -> Score:
     from cosmic_ray.work_db import WorkDB, use_db
     from cosmic_ray.work_item import TestOutcome, WorkerOutcome
 
-    took = baseline(g)
+    took = baseline(g, tree)
     cfg, db = OUT / f"{g.name}.toml", OUT / f"{g.name}.sqlite"
     cfg.write_text(config(g, timeout=max(20.0, 5 * took)))
     db.unlink(missing_ok=True)
-    cosmic_ray("cosmic-ray", "init", str(cfg), str(db))
-    cosmic_ray("cr-filter-operators", str(db), str(cfg))
-    cosmic_ray("cr-filter-pragma", str(db))
-    skip_unjudged(TREE / PACKAGE / g.module, db)
+    cosmic_ray(tree, "cosmic-ray", "init", str(cfg), str(db))
+    cosmic_ray(tree, "cr-filter-operators", str(db), str(cfg))
+    cosmic_ray(tree, "cr-filter-pragma", str(db))
+    skip_unjudged(tree / PACKAGE / g.module, db)
     with use_db(str(db), WorkDB.Mode.open) as wdb:
         pending = wdb.num_work_items - wdb.num_results
     print(f"{g.module}: {pending} mutants against {len(g.tests)} test file(s), "
           f"baseline {took:.1f} s, about {pending * took / 60:.0f} min", flush=True)
     start = time.monotonic()
-    cosmic_ray("cosmic-ray", "exec", str(cfg), str(db))
+    cosmic_ray(tree, "cosmic-ray", "exec", str(cfg), str(db))
     seconds = time.monotonic() - start
     killed = total = 0
     survivors = []
@@ -232,21 +243,21 @@ def run(g: Guarded) -> Score:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("modules", nargs="*", help="guarded modules to run (default: all)")
+    ap.add_argument("-j", "--jobs", type=int, default=2, help="modules run side by side (default 2)")
     args = ap.parse_args(argv)
+    if args.jobs < 1:
+        sys.exit(f"mutation: --jobs {args.jobs}: at least 1")
     rows = select(table(), args.modules)
     OUT.mkdir(parents=True, exist_ok=True)
-    copy_tree()
     scores: dict[str, tuple[Guarded, Score]] = {}
     begin = time.monotonic()
-    try:
-        for g in rows:
-            s = run(g)
+    # each module's mutants are subprocesses (pytest), so threads are enough to run modules side by side
+    with ThreadPoolExecutor(args.jobs) as pool:
+        for g, s in zip(rows, pool.map(run, rows)):
             scores[g.module] = (g, s)
             print(f"{g.module}: {s.killed}/{s.total} killed ({s.share:.1%}) in {s.seconds / 60:.1f} min", flush=True)
             for line in s.survivors:
                 print(line, flush=True)
-    finally:
-        shutil.rmtree(TREE, ignore_errors=True)
     print(f"\nmutation score per module ({(time.monotonic() - begin) / 60:.1f} min):")
     below = []
     for g, s in scores.values():
