@@ -92,12 +92,12 @@ class Monitor:
         self._seen: dict[int, float] = {}
         self._strikes: dict[tuple[str, int], int] = {}
         self._odo: deque[tuple[float, float]] = deque()
-        self._drive_start = 0.0
+        self._drive_start = 0.0  # set by start_drive before any read (its mutants are equivalent)
         self._deadline = math.inf
         self._speed = 0.0  # m/s commanded along the pole (+ up)
-        self._wheel_speed = 0.0  # rad/s commanded
+        self._wheel_speed = 0.0  # rad/s commanded (read only driving, after start_drive: equivalent)
         self._low_carry_since: float | None = None
-        self._phase_start = 0.0
+        self._phase_start = 0.0  # set by the first check() before any read (ditto)
         self._odd_carry_since: float | None = None
 
     def start_drive(self, t: float, wheel_speed: float, speed: float, distance: float) -> None:
@@ -151,11 +151,14 @@ class Monitor:
                          f"commanded speed × {lim.deadline_factor:g} + {lim.deadline_margin:g} s); "
                          f"odometry at {odometry:.3f} m")
         self._odo.append((t, odometry))
+        # (`> 2` is an equivalent mutant: with two samples the second is this one, at t)
         while len(self._odo) > 1 and self._odo[1][0] <= t - lim.window:
             self._odo.popleft()
         t0, odo0 = self._odo[0]
-        if t0 > t - lim.window or t0 < self._drive_start:
-            return None  # not a whole window of this drive yet
+        # not a whole window of this drive yet (start_drive empties the window, so every sample
+        # in it is this drive's: a bound on the drive's start here was redundant, an equivalent mutant)
+        if t0 > t - lim.window:
+            return None
         done = (odometry - odo0) / (t - t0)
         if done / self._speed < lim.min_progress:
             return Fault(FaultKind.NO_PROGRESS, f"{self._phase}: odometry advanced {done * 60:+.3f} m/min "
