@@ -167,7 +167,9 @@ def test_cli_export_urdf(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, msg", [
-    (["export", "urdf", "-o", "/nonexistent/dir/robot.urdf"], "cannot write /nonexistent/dir/robot.urdf"),
+    # a missing directory is made (cli/outputs.py make_parent); one that cannot be is refused
+    (["export", "urdf", "-o", "/proc/nonexistent/robot.urdf"],
+     "cannot write -o /proc/nonexistent/robot.urdf: cannot make its directory /proc/nonexistent"),
     (["export", "urdf", "--robot", "/nonexistent.toml", "-o", "x.urdf"], "cannot read robot file"),
     (["export", "step", "-o", "x"], "invalid choice"),
 ])
