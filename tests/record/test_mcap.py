@@ -286,10 +286,12 @@ def test_fault_is_recorded_with_its_reason(tmp_path):
 
 
 def test_unwritable_record_path_is_refused_before_any_motion(tmp_path, capsys):
-    rc = main(["climb", "--height", "0.05", "--record", str(tmp_path / "missing" / "c.mcap")])
+    # a missing directory is made (cli/outputs.py make_parent); one that cannot be is refused
+    (tmp_path / "file").write_text("a file where the directory would go")
+    rc = main(["climb", "--height", "0.05", "--record", str(tmp_path / "file" / "missing" / "c.mcap")])
     out, err = capsys.readouterr()
     assert rc == 1
-    assert err.count("\n") == 1 and "cannot write recording" in err
+    assert err.count("\n") == 1 and "cannot write --record" in err and "cannot make its directory" in err
     assert "wrap" not in out and "connect" not in out
 
 
