@@ -56,13 +56,25 @@ def test_a_wheel_rolls_its_link_along_x_with_its_sign(w):
     assert s.torque == pytest.approx(sign * 200 / 1023 * 3.7)
 
 
-def test_a_wheel_of_a_flipped_mount_reports_with_its_sign():
+def flipped(wheel):
     paper = default_robot()
     w = paper.wheel_servos
-    robot = dataclasses.replace(paper, wheel_servos=w[:3] + (dataclasses.replace(w[3], sign=-w[3].sign),) + w[4:])
-    s = servo_state(robot, telemetry(21, speed=100, load=200), 18, 0.0)
-    assert s.speed == pytest.approx(-paper.wheel_signs[3] * 100 * 0.111 * RPM)
-    assert s.torque == pytest.approx(-paper.wheel_signs[3] * 200 / 1023 * 3.7)
+    return dataclasses.replace(paper, wheel_servos=w[:wheel] + (dataclasses.replace(w[wheel], sign=-w[wheel].sign),)
+                               + w[wheel + 1:])
+
+
+@pytest.mark.parametrize("wheel", [0, 3, 6])
+def test_a_wheel_of_a_flipped_mount_reports_with_its_sign(wheel):
+    s = servo_state(flipped(wheel), telemetry(18 + wheel, speed=100, load=200), 18, 0.0)
+    assert s.speed == pytest.approx(-ROBOT.wheel_signs[wheel] * 100 * 0.111 * RPM)
+    assert s.torque == pytest.approx(-ROBOT.wheel_signs[wheel] * 200 / 1023 * 3.7)
+
+
+def test_a_bridge_with_more_joints_than_the_robot_reads_the_extra_one_unsigned():
+    """A bridge configured for 19 joints on the 18-joint robot: index 18 is neither a joint of
+    the robot nor one of its wheels (not the last wheel's sign by a negative index)."""
+    s = servo_state(flipped(6), telemetry(18, speed=100), 19, 0.0)
+    assert s.kind == "wheel" and s.speed == pytest.approx(100 * 0.111 * RPM)
 
 
 def test_a_servo_beyond_the_robots_table_is_a_wheel_of_sign_plus_one():
@@ -120,3 +132,7 @@ def test_samples_cannot_be_changed_after_the_fact():
     r = range_reading(message("RANGE", count=3, status=0, device_status=0, range_mm=1), 0.0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         r.distance = 2.0
+    counters = {f.name: 0 for f in codec.message_spec("STATUS").fields}
+    b = bridge_status(message("STATUS", **counters), 0.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        b.failsafes = 3
