@@ -61,3 +61,7 @@ def test_limits_are_checked_and_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         LIMITS.max_temperature = 90.0
     assert HealthLimits(max_load=0.5).max_load == 0.5
+    # a fault is kept (the result's list, the summary, the log) as it was raised
+    f = fault(error=0x20)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        f.kind = FaultKind.SERVO_ERROR
