@@ -10,15 +10,20 @@ CLIMB_ARGS = --pole-diameter 0.145 --pitch 15 --speed 1
 .PHONY: demo-climb demo-avr bench-climb
 demo: demo-climb
 
-# Pole 0.145 m, pitch 15°, 1 m/min; ends in hold, prints the plant's climb speed, writes a report PNG.
-# The grip is the planner's own recommendation (2.5 mm at slope 4; with the wheels ramped it no
-# longer overloads a roll joint), held open loop: on the twin it climbs at −6.9 % (measured at
-# cruise: the thermal guard pauses the climb ~11 s in to lower the squeeze, wheels stopped),
-# where the closed-loop squeeze (the climb's default) climbed at −11.2 %, outside the ±10 %.
-DEMO_GRIP ?= --open-loop-grip
+# Pole 0.145 m, pitch 15°, 1 m/min; ends in hold, prints the plant's climb speed (the rise at
+# cruise over the time at it), writes a report PNG. The grip is the planner's own
+# recommendation, regulated by the squeeze loop (the climb's default): no grip is written here.
+# The paper's robot with the height sensor fitted (README, "height sensor"): the climb closes on
+# the measured height. By odometry alone the twin's coil, wound up by driving, skids sideways
+# under its weight and climbs at −13 % (plant; controller/squeeze.py says why): DEMO_SENSOR=
+# runs it so.
+DEMO_SENSOR ?= 1
+DEMO_ROBOT = $(if $(DEMO_SENSOR),--robot $(CLIMB_OUT)/tof_robot.toml)
+DEMO_WORLD = $(if $(DEMO_SENSOR),&sensor=tof)
 demo-climb: setup native
 	@mkdir -p $(CLIMB_OUT)
-	$(VENV)/bin/helisnake climb --port 'sim://?plant=physics' $(CLIMB_ARGS) $(DEMO_GRIP) --height $(CLIMB_HEIGHT) \
+	@printf '[height_sensor]\nfitted = true\n' > $(CLIMB_OUT)/tof_robot.toml
+	$(VENV)/bin/helisnake climb --port 'sim://?plant=physics$(DEMO_WORLD)' $(DEMO_ROBOT) $(CLIMB_ARGS) --height $(CLIMB_HEIGHT) \
 	  --log $(CLIMB_OUT)/climb.csv --summary-json $(CLIMB_OUT)/climb.json
 	$(VENV)/bin/helisnake report $(CLIMB_OUT)/climb.csv -o $(CLIMB_OUT)/climb.png
 

@@ -381,7 +381,7 @@ def needed_squeeze(robot: Robot, radius: float, analysis: grip.GripAnalysis, mar
 
 def endurance(robot: Robot, analysis: grip.GripAnalysis, speed: float, height: float, *,
               ambient: float = thermal.DEFAULT_AMBIENT_C, limit: float = thermal.DEFAULT_TEMP_LIMIT_C,
-              supply_v: float = thermal.MODEL_SUPPLY_V, radius: float | None = None) -> Endurance:
+              supply_v: float = thermal.FULL_PACK_V, radius: float | None = None) -> Endurance:
     """The endurance of the grip `analysis` climbing `height` m at `speed` m/s (model/thermal.py).
     With the coil's `radius` (m), also with the squeeze lowered to the grip's need (`lowered`)."""
     e = _endurance(robot, analysis, speed, height, ambient, limit, supply_v)

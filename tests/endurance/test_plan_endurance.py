@@ -28,7 +28,7 @@ def run(capsys, *argv):
 def reference_time(load, ambient=25.0, limit=80.0, start=None):
     """s until the case reaches the limit, integrating the two-node equations from ambient."""
     p = thermal.SERVO_THERMAL
-    p_w, p_c = (1.9 * load) ** 2 * 18.5 / 1.9, 0.05 * thermal.MODEL_SUPPLY_V
+    p_w, p_c = (1.9 * load) ** 2 * 18.5 / 1.9, 0.05 * thermal.FULL_PACK_V
     cw, cc = p.tau_w / p.r_wc, p.tau_c / p.r_ca
 
     def f(_t, y):

@@ -19,14 +19,15 @@ R = 0.1275  # m, the paper's coil on its 0.145 m pole
 UNIT = 1.0 / UNITS_PER_RAD  # rad, one position unit
 
 
-def joint(index, position, torque):
-    return ServoState(index, index + 1, "joint", True, False, 0, position, 0.0, torque, 16.0, 32.0, 1.0)
+def joint(index, position, torque, volts=18.5):
+    """Telemetry of joint `index`: torque is Present Load × 3.7 N·m, as the link reports it."""
+    return ServoState(index, index + 1, "joint", True, False, 0, position, 0.0, torque, volts, 32.0, 1.0)
 
 
 def test_joint_torque_is_present_load_within_the_bounds_its_error_sets():
     """Slope 4, margin 1, punch 32 (e-manual law): 2 units off the goal the duty is
     32/1023 + (2 − 1)(1 − 32/1023)/(4 − 1) = 0.354, 1.311 N·m; one unit either side
-    bounds it to 0 (at the margin) .. 0.677 (2.506 N·m)."""
+    bounds it to 0 (at the margin) .. 0.677 (2.506 N·m). At the maker's 18.5 V."""
     sense = GripSense(ROBOT, R, PHI, slope=4)
     goal = np.zeros((6, 3))
     servos = {0: joint(0, -2 * UNIT, 2.0), 1: joint(1, -2 * UNIT, 3.0), 2: joint(2, -2 * UNIT, math.nan),
@@ -37,6 +38,23 @@ def test_joint_torque_is_present_load_within_the_bounds_its_error_sets():
     assert tau[2] == pytest.approx(3.7 * (32 / 1023 + (1 - 32 / 1023) / 3))  # no load: the law
     assert tau[3] == pytest.approx(0.0)  # a load pushing away from the goal: at most the margin's 0
     assert np.all(tau[4:] == 0.0)  # not read yet
+
+
+def test_a_sagging_supply_scales_every_torque_by_its_voltage():
+    """The maker's 3.7 N·m stall is at 18.5 V; at 16.0 V a DC motor's stall is 16/18.5 of it, and
+    Present Load (a duty) is a share of that: the same registers, 0.865 of the torques above."""
+    sense = GripSense(ROBOT, R, PHI, slope=4)
+    goal = np.zeros((6, 3))
+    servos = {0: joint(0, -2 * UNIT, 2.0, 16.0), 1: joint(1, -2 * UNIT, 3.0, 16.0),
+              2: joint(2, -2 * UNIT, math.nan, 16.0)}
+    tau = sense.joint_torques(servos, goal).ravel()
+    k = 16.0 / 18.5
+    assert tau[0] == pytest.approx(2.0 * k)
+    assert tau[1] == pytest.approx(3.7 * k * (32 / 1023 + 2 * (1 - 32 / 1023) / 3))
+    assert tau[2] == pytest.approx(3.7 * k * (32 / 1023 + (1 - 32 / 1023) / 3))
+    # the share of stall is the duty, whatever the supply: 3.0 N·m of load clipped to 0.677
+    feel = sense.feel(0.0, servos, goal, math.sin(PHI))
+    assert feel.torque_share == pytest.approx(32 / 1023 + 2 * (1 - 32 / 1023) / 3)
 
 
 def test_normal_force_by_virtual_work_matches_the_grip_analysis_stiffness():

@@ -6,6 +6,7 @@ and two it was not fitted on. Open loop (ClimbPlan.grip_loop False) the 0.2 m po
 recommendation (7 mm at slope 8) overloads a joint while gripping; the loop stops the squeeze
 at what the climb needs."""
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from helisnake.controller.climber import Climber, ClimbPlan
 from helisnake.controller.descend import Descender
 from helisnake.link import BridgeClient
 from helisnake.model.grip import Surface
+from helisnake.model.rangefinder import HeightSensor
 from helisnake.model.robot import default_robot
 from helisnake.planner import plan, plan_grip
 from helisnake.sim.port import simulated
@@ -24,17 +26,16 @@ STALL = 3.7  # N·m, DX-117 and RX-28
 _RUNS: dict[float, dict] = {}
 
 
-def climb_and_descend(pole):
+def climb_and_descend(pole, sensor=False):
     """Rows of (t, phase, plant height, plant ΣN, estimated ΣN, estimated diameter, |wheel τ| max,
-    |joint τ| max) and the two results; cached per pole."""
-    if pole in _RUNS:
-        return _RUNS[pole]
-    robot = default_robot()
+    |joint τ| max) and the two results; cached per pole and sensor."""
+    if (pole, sensor) in _RUNS:
+        return _RUNS[pole, sensor]
+    robot = replace(default_robot(), height_sensor=HeightSensor()) if sensor else default_robot()
     g = plan_grip(robot, plan(robot, PHI, pole_diameter=pole).helix, Surface(), height=HEIGHT)
     rows = []
-    # a 20 A·h pack barely sags: the estimator reads torque from Present Load at full supply, and
-    # the twin's servos weaken with the pack's sag (issue 20), which it does not yet account for
-    with BridgeClient.open(f"sim://?plant=physics&battery=20&pole_diameter={pole}", robot, connect=False) as link:
+    with BridgeClient.open(f"sim://?plant=physics&pole_diameter={pole}" + ("&sensor=tof" if sensor else ""), robot,
+                           connect=False) as link:
         twin = simulated(link.port).plant
 
         def watch(c):
@@ -47,8 +48,8 @@ def climb_and_descend(pole):
         p = ClimbPlan(pole, PHI, 1 / 60, HEIGHT, squeeze=g.squeeze, compliance_slope=g.slope)
         up = Climber(link, robot, p, observer=watch, grip=g.analysis).run()
         down = Descender(link, robot, p, observer=watch, grip=g.analysis).run()
-    _RUNS[pole] = {"rows": rows, "up": up, "down": down}
-    return _RUNS[pole]
+    _RUNS[pole, sensor] = {"rows": rows, "up": up, "down": down}
+    return _RUNS[pole, sensor]
 
 
 def phase_rows(run, name, which=0):
@@ -66,11 +67,13 @@ def phase_rows(run, name, which=0):
 POLES = [0.145, 0.12, 0.2]
 
 
-@pytest.mark.parametrize("pole", [0.145, pytest.param(0.12, marks=pytest.mark.xfail(
-        strict=True, reason="with the twin's servos heating and weakening (issue 20), the descent on 0.12 m "
-                            "slides 3 cm past the start: the squeeze loop's target does not count on it yet")),
-                                  pytest.param(0.2, marks=pytest.mark.xfail(
-        strict=True, reason="descending winds the leading joints up: a pitch at 85 % of stall at 38 mm"))])
+SKIDS = ("by odometry alone: driving winds the coil up and its wheels skid sideways under the weight, "
+         "up and down alike (sim/physics/README.md); the descent ends {} cm below the start (plant)")
+
+
+@pytest.mark.parametrize("pole", [pytest.param(0.145, marks=pytest.mark.xfail(strict=True, reason=SKIDS.format(1.3))),
+                                  0.12,
+                                  pytest.param(0.2, marks=pytest.mark.xfail(strict=True, reason=SKIDS.format(1.6)))])
 def test_climbs_and_descends_to_the_start_without_a_fault(pole):
     run = climb_and_descend(pole)
     assert run["up"].ok, [f.message for f in run["up"].faults]
@@ -117,9 +120,7 @@ def test_the_loop_grips_where_the_planned_squeeze_alone_does_not():
     pole = 0.17
     g = plan_grip(robot, plan(robot, PHI, pole_diameter=pole).helix, Surface(), height=0.03)
     heights = []
-    # a 20 A·h pack barely sags: the estimator reads torque from Present Load at full supply, and
-    # the twin's servos weaken with the pack's sag (issue 20), which it does not yet account for
-    with BridgeClient.open(f"sim://?plant=physics&battery=20&pole_diameter={pole}", robot, connect=False) as link:
+    with BridgeClient.open(f"sim://?plant=physics&pole_diameter={pole}", robot, connect=False) as link:
         twin = simulated(link.port).plant
 
         def watch(c):
@@ -130,3 +131,15 @@ def test_the_loop_grips_where_the_planned_squeeze_alone_does_not():
         result = Climber(link, robot, p, observer=watch, grip=g.analysis).run()
     assert result.ok, [f.message for f in result.faults]
     assert heights[-1] - heights[0] > 0.8 * 0.03  # the plant rose with the odometry
+
+
+@pytest.mark.parametrize("pole", [0.145, 0.12, pytest.param(0.2, marks=pytest.mark.xfail(
+        strict=True, reason="a false fault at the settle: a wheel reads as pushing its link down (the sign check)"))])
+def test_with_the_height_sensor_it_descends_to_the_start(pole):
+    """The same climb and descent with the height sensor fitted: both close on the measured height."""
+    run = climb_and_descend(pole, sensor=True)
+    assert run["up"].ok, [f.message for f in run["up"].faults]
+    assert run["down"].ok, [f.message for f in run["down"].faults]
+    start = phase_rows(run, "climb")[0][2]
+    end = run["rows"][-1][2]
+    assert abs(end - start) <= 0.01  # back within 1 cm of where the climb began (plant)

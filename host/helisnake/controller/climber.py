@@ -359,12 +359,6 @@ class Climber:
         assert self._analysis is not None and self.grip is not None
         self._relaxed = True
         reason, self._relax = self._relax, None
-        if self.loop is not None and self._loop_live:
-            # the squeeze loop already drives the grip to its need (ΣN on 1.2 · W / (μ · use)):
-            # a shape of its own here would fight it
-            self.result.thermal_actions.append(f"{reason}: the squeeze loop already holds {self.loop.squeeze * 1e3:.1f} "
-                                               f"mm, what the grip needs; wheels stopped")
-            return
         r = self.helix.radius
         now = self.plan.squeeze if self._squeeze is None else self._squeeze
         need = max(0.0, needed_squeeze(self.robot, r, self._analysis))
@@ -769,9 +763,17 @@ class Climber:
         down = self.odometry / self.plan.speed
         need = THERMAL_FACTOR * down + THERMAL_RESERVE_S
         if not self._relaxed and self._relax is None and f.seconds < max(RELAX_FACTOR * need, RELAX_HORIZON_S):
-            self._relax = (f"{self.robot.servo_name(f.index)} would reach its {self.thermal.limit[f.index]:g} °C limit in "
-                           f"{format_duration(f.seconds)} (case {f.case:.0f} °C, winding ~{f.winding:.0f} °C), at "
-                           f"{self._now():.0f} s")
+            reason = (f"{self.robot.servo_name(f.index)} would reach its {self.thermal.limit[f.index]:g} °C limit in "
+                      f"{format_duration(f.seconds)} (case {f.case:.0f} °C, winding ~{f.winding:.0f} °C), at "
+                      f"{self._now():.0f} s")
+            if self.loop is not None and self._loop_live:
+                # the squeeze loop already holds the grip at its need (ΣN on 1.2 · W / (μ · use)): nothing
+                # to lower, and a shape of the guard's own would fight it; no pause of the wheels for it
+                self._relaxed = True
+                self.result.thermal_actions.append(f"{reason}: the squeeze loop already holds "
+                                                   f"{self.loop.squeeze * 1e3:.1f} mm, what the grip needs")
+                return
+            self._relax = reason
             return
         if f.seconds < need:
             self._turn_back = (

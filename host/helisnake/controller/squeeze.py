@@ -10,11 +10,26 @@ share of it, model.grip.squeeze_profile) is an integrator on the force error:
     ds/dt = (N* − ΣN_est) / (dN/ds) / TIME_CONSTANT,   |ds/dt| ≤ MAX_RATE,
     N* = LOOP_MARGIN · W / (μ · FRICTION_USE)        (model/grip.py's need),
 
-with dN/ds the grip analysis' k C, ΣN_est from grip_sense.py. The joints come first:
-while the most loaded joint's estimated torque is above TORQUE_SHARE of stall the
-squeeze only loosens, at MAX_RATE (below half the target it tightens at twice that). Telemetry reaches each joint once per round of
-the servos (0.25 s at 100 Hz), so the loop is slow (TIME_CONSTANT 0.5 s) and the estimate
-is the mean over that round.
+with dN/ds the grip analysis' k C, ΣN_est from grip_sense.py (below half the target it
+tightens at twice MAX_RATE). Telemetry reaches each joint once per round of the servos
+(0.25 s at 100 Hz), so the loop is slow (TIME_CONSTANT 0.5 s), and the force and the
+torque it judges are their means over that round.
+
+The estimate is good to ~15 % while driving (the ΣN target of issue 16), so an error inside
+BAND is no error: the loop acts once the force leaves BAND and until it is back within
+SETTLE_BAND, and otherwise holds the squeeze. A loop that chased the estimate's noise moved
+the goals a position unit at a time while the wheels drove; on the twin the squeeze then
+sagged to 2.2–2.4 mm (the joints' peaks held it back), the plant's ΣN to 1.05 of the need,
+and the wheels, pressed that little, skidded sideways under the coil's weight: the paper's
+climb ran at −14.5 % (plant) where the same squeeze held still climbs at −4 %.
+
+The joints come first. Driving winds the coil up: its two most pressed links (2 and 4 on the
+paper's pole, half a turn apart) roll on helices ~1° apart, and the joints between them take
+the difference (a roll joint from 1.0 to 2.6 N·m within a second on the twin) until the
+wheels skid sideways and let it go. While the most loaded joint's duty is above TORQUE_SHARE
+the squeeze loosens at MAX_RATE; it tightens again only once that duty is below
+TORQUE_SHARE − SHARE_SPAN, so that it does not press the joints it just relieved back up to
+the monitor's 0.8.
 """
 
 from __future__ import annotations
@@ -41,6 +56,9 @@ TORQUE_SHARE = 0.7
 TIME_CONSTANT = 0.5  # s, the force error's integration time (k C overrates dN/ds: 0.3–0.7 on the twin)
 MAX_RATE = 1.0e-3  # m/s, the squeeze's fastest change
 AVERAGE_S = 0.25  # s, the estimate's running mean (a round of the servos)
+BAND = 0.15  # of the target: the estimate's accuracy; the force is left alone inside it ...
+SETTLE_BAND = 0.05  # ... and, once the loop acts, brought back within this
+SHARE_SPAN = 0.1  # of stall: below TORQUE_SHARE by this, the joints have room to tighten
 
 
 @dataclass(frozen=True)
@@ -49,6 +67,7 @@ class SqueezeState:
     target: float  # N, N*
     normal: float  # N, the running mean of ΣN_est
     limited: bool  # the joints' torque is what holds the squeeze back
+    share: float = math.nan  # the most loaded joint's duty, a share of its stall
 
 
 class SqueezeLoop:
@@ -67,6 +86,7 @@ class SqueezeLoop:
         self.max_squeeze = min(SQUEEZE_MAX, 2.0 * squeeze + 0.5e-3)
         self._seen: deque[tuple[float, float]] = deque()
         self._last_t: float | None = None
+        self._acting = True  # the force is being brought back into SETTLE_BAND (not just inside BAND)
         self.state = SqueezeState(squeeze, self.target, math.nan, False)
 
     def goals(self) -> np.ndarray:
@@ -82,12 +102,22 @@ class SqueezeLoop:
         while self._seen and self._seen[0][0] < t - AVERAGE_S:
             self._seen.popleft()
         normal = float(np.mean([n for _, n in self._seen]))
-        limited = feel.torque_share > TORQUE_SHARE
-        if limited:
+        share = feel.torque_share  # a peak counts at once: the monitor trips on two readings over 0.8
+        error = self.target - normal
+        if abs(error) > BAND * self.target:
+            self._acting = True
+        elif abs(error) <= SETTLE_BAND * self.target:
+            self._acting = False
+        rate = 0.0
+        if share > TORQUE_SHARE:
             rate = -MAX_RATE
-        else:
+        elif self._acting:
             fastest = MAX_RATE * (2.0 if normal < 0.5 * self.target else 1.0)  # far from it: close faster
-            rate = float(np.clip((self.target - normal) / self.gain / TIME_CONSTANT, -fastest, fastest))
+            rate = float(np.clip(error / self.gain / TIME_CONSTANT, -fastest, fastest))
+        # no tighter while the joints have no headroom left
+        limited = share > TORQUE_SHARE or (rate > 0 and share > TORQUE_SHARE - SHARE_SPAN)
+        if limited:
+            rate = min(rate, 0.0)
         self.squeeze = float(np.clip(self.squeeze + rate * dt, 0.0, self.max_squeeze))
-        self.state = SqueezeState(self.squeeze, self.target, normal, limited)
+        self.state = SqueezeState(self.squeeze, self.target, normal, limited, share)
         return self.squeeze

@@ -53,8 +53,8 @@ class ThermalObserver:
         self.limit = np.full(n, float(limit))  # °C, each servo's Temperature Limit (register 11)
         self.winding = np.full(n, math.nan)
         self.case = np.full(n, math.nan)
-        self.load = np.zeros(n)  # share of the model's stall, as of the last reading
-        self.supply = np.full(n, thermal.MODEL_SUPPLY_V)
+        self.load = np.zeros(n)  # share of the maker's (rated) stall, as of the last reading
+        self.supply = np.full(n, thermal.FULL_PACK_V)
         self._t = np.full(n, math.nan)
         self._plan_ambient = ambient
         self._coolest = math.inf  # °C, the coolest first reading
@@ -71,7 +71,7 @@ class ThermalObserver:
         else:
             # the load between two readings: their mean (a step at either end is as likely)
             last = self.load[index]
-            self.load[index] = 0.5 * (last + abs(duty) * supply_v / thermal.MODEL_SUPPLY_V)
+            self.load[index] = 0.5 * (last + abs(duty) * thermal.supply_scale(supply_v))
             self.predict_to(index, t)
             low, high = case_reading - QUANTUM, case_reading + QUANTUM
             shift = min(max(self.case[index], low), high) - self.case[index]
@@ -79,7 +79,7 @@ class ThermalObserver:
             self.winding[index] += shift
         self._t[index] = t
         self.supply[index] = supply_v if math.isfinite(supply_v) and supply_v > 0 else self.supply[index]
-        self.load[index] = abs(duty) * self.supply[index] / thermal.MODEL_SUPPLY_V
+        self.load[index] = abs(duty) * thermal.supply_scale(self.supply[index])
 
     def predict_to(self, index: int, t: float) -> None:
         """The servo's estimates carried forward to t at its last load."""

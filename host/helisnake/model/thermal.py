@@ -40,13 +40,9 @@ from helisnake.errors import ConfigError
 
 # --- the servo's electrical figures (maker: ROBOTIS e-manual, DX-117 and RX-28) ---
 STALL_CURRENT_A = 1.9  # at 18.5 V
-RATED_SUPPLY_V = 18.5  # the voltage of the stall and no-load figures
+RATED_SUPPLY_V = 18.5  # the voltage of the stall and no-load figures: their one home
 STANDBY_CURRENT_A = 0.05  # RX-28 standby current
 TERMINAL_OHM = RATED_SUPPLY_V / STALL_CURRENT_A  # derived: 9.74 Ω
-# The twin's torque laws were built and measured giving the robot file's stall torque: they
-# stand for the full pack at rest (16.8 V; chosen: the twin's climbs kept their figures), and
-# torque and no-load speed scale with supply / this. (The maker's 3.7 N·m is at 18.5 V.)
-MODEL_SUPPLY_V = 16.8
 
 DEFAULT_AMBIENT_C = 25.0
 AMBIENT_RANGE_C = (-5.0, 80.0)  # the servos' operating temperature (maker)
@@ -178,6 +174,17 @@ CAPACITY_RANGE_AH = (0.1, 20.0)
 def open_circuit_voltage(soc: float | np.ndarray) -> np.ndarray:
     """V of the pack at rest at a state of charge in 0..1."""
     return CELLS * np.interp(np.clip(soc, 0.0, 1.0), _SOC, _CELL_OCV)
+
+
+FULL_PACK_V = float(open_circuit_voltage(1.0))  # 16.8 V, the charged pack at rest
+
+
+def supply_scale(supply_v: float | np.ndarray) -> float | np.ndarray:
+    """Stall torque and no-load speed at a supply (V) against the maker's figures, which are
+    at RATED_SUPPLY_V: a DC motor's both scale with its voltage (reference notes). The twin's
+    servos follow it, and the controller reads Present Load (a share of the stall at the
+    present supply) through it."""
+    return supply_v / RATED_SUPPLY_V
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ import functools
 import math
 from dataclasses import dataclass, field
 
+from helisnake.model import thermal
 from helisnake.servo.dxl import (  # noqa: F401  (BROADCAST_ID, SYNC_WRITE: for tests that build packets)
     ACTION, ALARM_LED, BAUD, BROADCAST_ID, CCW_LIMIT, CCW_MARGIN, CCW_SLOPE, CW_LIMIT, CW_MARGIN, CW_SLOPE,
     EEPROM_END, FIRMWARE, GOAL_POSITION, ID, LED, LOCK, MAX_TORQUE, MAX_VOLTAGE, MIN_VOLTAGE, MODEL,
@@ -63,7 +64,7 @@ _REGISTERS: dict[int, tuple[int, bool, int | None]] = {a: (register_width(a), *a
 _BYTE_OWNER = {a + i: (a, i) for a, (w, _, _) in _REGISTERS.items() for i in range(w)}
 
 RPM_PER_SPEED_UNIT = 0.111
-NO_LOAD_RPM = 85.0              # at 18.5 V
+NO_LOAD_RPM = 85.0              # at the rated supply (model/thermal.py)
 
 
 @functools.cache
@@ -394,7 +395,7 @@ class VirtualServo:
 
     def max_speed_units(self) -> float:
         """No-load speed at the present supply, in 0.111 rpm units."""
-        return NO_LOAD_RPM * min(self.supply_v, 18.5) / 18.5 / RPM_PER_SPEED_UNIT
+        return NO_LOAD_RPM * min(thermal.supply_scale(self.supply_v), 1.0) / RPM_PER_SPEED_UNIT
 
     def _sync(self) -> None:
         """Present-value registers from the model state, as of now (the last step)."""

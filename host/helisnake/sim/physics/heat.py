@@ -46,5 +46,6 @@ class Heat:
 
     @property
     def torque_scale(self) -> float:
-        """Stall torque and no-load speed at the present supply, against the twin's laws' own."""
-        return self.voltage / thermal.MODEL_SUPPLY_V
+        """Stall torque and no-load speed at the present supply, against the maker's figures
+        (the robot file's, at the rated 18.5 V)."""
+        return thermal.supply_scale(self.voltage)
