@@ -21,7 +21,8 @@ SETTLE_BAND, and otherwise holds the squeeze. A loop that chased the estimate's 
 the goals a position unit at a time while the wheels drove; on the twin the squeeze then
 sagged to 2.2–2.4 mm (the joints' peaks held it back), the plant's ΣN to 1.05 of the need,
 and the wheels, pressed that little, skidded sideways under the coil's weight: the paper's
-climb ran at −14.5 % (plant) where the same squeeze held still climbs at −4 %.
+climb ran at −14.5 % (plant) where the same squeeze held still climbed at −4.2 % (both over
+its first 0.08 m; over 0.3 m the wound coil costs the held squeeze −10.9 % too).
 
 The joints come first. Driving winds the coil up: its two most pressed links (2 and 4 on the
 paper's pole, half a turn apart) roll on helices ~1° apart, and the joints between them take
