@@ -81,6 +81,8 @@ def climb_argv(case: dict[str, Any], port: str, robot_file: str) -> list[str]:
             argv += [o.flag, repr(float(case[name]))]
     if "compliance_slope" in case:
         argv += ["--compliance-slope", str(case["compliance_slope"])]
+    if case.get("open_loop_grip"):
+        argv.append("--open-loop-grip")
     return argv
 
 

@@ -27,7 +27,8 @@ LABELS = {"climbed": "climbed", "held": "held safely (fault, hold)", "slid": "sl
 AXES = {
     "pole_diameter": "pole diameter at the floor (m)", "mu": "wheel-on-pole friction μ",
     "taper": "taper (m of diameter per m)", "mass": "mass (× the robot's)",
-    "diameter_error": "error in the diameter told (m)", "pitch": "helix pitch (°)",
+    "diameter_error": "error in the diameter told (m)",
+    "diameter_error_share": "error in the diameter told (share)", "pitch": "helix pitch (°)",
     "speed": "climb speed (m/min)", "height": "climb height (m)", "squeeze": "squeeze (m)",
     "wrap_speed": "wrap speed (°/s)", "rate": "control rate (Hz)", "max_load": "max load (% of stall)",
     "compliance_slope": "compliance slope", "links": "links", "link_length": "link length (m)",

@@ -7,10 +7,12 @@ robot's from model/robot.py (a robot file is validated as a file). A bad spec is
 ConfigError naming the key, before any case runs.
 
     [sweep]        name, robots (files, relative to the spec; "paper": the paper's robot),
-                   slide_limit (m), hold_watch (s), probe_refused (bool)
+                   slide_limit (m), hold_watch (s), probe_refused (bool), open_loop_grip (bool:
+                   every case climbs with `--open-loop-grip`)
     [sampler]      kind = "grid" | "sobol" | "halton" | "lhs"; n and seed for the sequences
     [world]        pole_diameter, mu, taper, mass (URL options), diameter_error (m: what the
-                   user tells the controller minus the world's diameter where the robot is put)
+                   user tells the controller minus the world's diameter where the robot is put),
+                   diameter_error_share (the same as a share of that diameter: 0.1 tells 10 % more)
     [controller]   pitch, speed, height, squeeze, wrap_speed, rate, max_load (climb flags, in
                    their CLI units), compliance_slope
     [robot]        links, link_length, wheel_radius: changes to every robot file
@@ -47,9 +49,9 @@ CONTROLLER = {o.name: o for o in CLIMB_OPTIONS}
 ROBOT_KEYS = {"links": ("links", int), "link_length": ("link.length_m", float),
               "wheel_radius": ("wheel.radius_m", float)}
 SECTIONS = {
-    "sweep": {"name", "robots", "slide_limit", "hold_watch", "probe_refused"},
+    "sweep": {"name", "robots", "slide_limit", "hold_watch", "probe_refused", "open_loop_grip"},
     "sampler": {"kind", "n", "seed"},
-    "world": set(WORLD) | {"diameter_error"},
+    "world": set(WORLD) | {"diameter_error", "diameter_error_share"},
     "controller": set(CONTROLLER) | {"compliance_slope"},
     "robot": set(ROBOT_KEYS),
 }
@@ -207,6 +209,8 @@ def load_spec(path: str | Path) -> Spec:
         "hold_watch": _positive(sweep.get("hold_watch", HOLD_WATCH), "sweep.hold_watch", where, zero=True),
         "probe_refused": _bool(sweep.get("probe_refused", True), "sweep.probe_refused", where),
     }
+    if _bool(sweep.get("open_loop_grip", False), "sweep.open_loop_grip", where):
+        settings["open_loop_grip"] = True  # absent when false: the closed loop's cases keep their keys
     axes = []
     for section in (s for s in doc if s in ("world", "controller", "robot")):  # the file's order
         for key, raw in doc[section].items():
@@ -331,14 +335,18 @@ def _check_values(axis: Axis, values: Any, where: str) -> None:
 
 def told_diameter(case: dict[str, Any]) -> float:
     """m, the pole diameter the user tells the controller: the world's where the robot is put
-    on it, plus the user's error in measuring it."""
-    return (case.get("pole_diameter", WORLD["pole_diameter"].default)
-            + case.get("taper", 0.0) * PLACE_HEIGHT + case.get("diameter_error", 0.0))
+    on it, plus the user's error in measuring it (a share of it, and metres)."""
+    placed = case.get("pole_diameter", WORLD["pole_diameter"].default) + case.get("taper", 0.0) * PLACE_HEIGHT
+    return placed * (1.0 + case.get("diameter_error_share", 0.0)) + case.get("diameter_error", 0.0)
 
 
 def check_case(case: dict[str, Any], where: str) -> None:
     """What only a whole case can get wrong: the diameter the controller is told."""
     d = told_diameter(case)
+    share = case.get("diameter_error_share", 0.0)
+    if not -1.0 < share <= 1.0:
+        raise ConfigError(f"{where}: world.diameter_error_share = {share:g}: a share of the diameter, "
+                          f"in -1..1 (0.1: the user tells 10 % more)")
     if not d > 0:
         raise ConfigError(f"{where}: world.diameter_error = {case.get('diameter_error', 0):g} m: the "
                           f"controller would be told a pole of {d:.3g} m")
