@@ -19,10 +19,10 @@ STEP = 0.005  # s between bus events, as sim:// steps its servos
 class Rig:
     """The paper's robot coiled for the pole, with compliance slope `slope`, squeezed by `squeeze` m."""
 
-    def __init__(self, mu=0.9, slope=4, squeeze=0.002, pole_diameter=0.145, robot=None):
+    def __init__(self, mu=0.9, slope=4, squeeze=0.002, pole_diameter=0.145, robot=None, tuning=None):
         self.robot = robot or default_robot()
         self.bus = default_bus()
-        self.twin = install(self.bus, self.robot, Pole(pole_diameter, mu))
+        self.twin = install(self.bus, self.robot, Pole(pole_diameter, mu), tuning=tuning)
         self.t = 0.0
         h = make_helix(PHI, self.robot.links, self.robot.link_length, pole_diameter=pole_diameter,
                        wheel_offset=self.robot.wheel_offset)

@@ -19,6 +19,7 @@ from helisnake.errors import ConfigError
 from helisnake.model import thermal
 from helisnake.model.robot import Robot, default_robot, load_robot
 from helisnake.sim.bus import VirtualBus
+from helisnake.sim.physics.tuning import CONTACT_TIME, TIMESTEP, Tuning
 from helisnake.sim.physics.pole import PAPER_MU, PAPER_POLE_DIAMETER, RANGES, Pole
 from helisnake.sim.rangefinder import CONE, FAULTS, Rangefinder, RangefinderSpec
 from helisnake.sim.urlhandler.options import Number, Option, Query, Text, choice, usage
@@ -61,6 +62,14 @@ OPTIONS: tuple[Option, ...] = (
            *thermal.AMBIENT_RANGE_C, requires=PHYSICS),
     Number("battery", thermal.DEFAULT_CAPACITY_AH, "A·h of the 4S LiPo pack, charged full; it must give "
            "every servo's stall current", *thermal.CAPACITY_RANGE_AH, requires=PHYSICS),
+    # what the twin's grip force rests on (sim/physics/README.md "Convergence and sensitivity")
+    Number("step", TIMESTEP, "s, the twin's physics step", 2.5e-4, 4e-3, requires=PHYSICS),
+    Number("servo_margin", 1.0, "scale on the compliance margin (deadband) the twin's joint servos really "
+           "apply; the controller reads the nominal law", 0.0, 3.0, requires=PHYSICS),
+    Number("servo_punch", 1.0, "scale on the punch the twin's joint servos really apply", 0.0, 3.0,
+           requires=PHYSICS),
+    Number("contact_time", CONTACT_TIME, "s, the wheel contacts' softness (MuJoCo solref time constant)",
+           1e-3, 0.05, requires=PHYSICS),
 )
 
 __doc__ += usage(OPTIONS)
@@ -79,6 +88,7 @@ class World:
     slide: float = 0.0  # m it slides
     ambient: float = thermal.DEFAULT_AMBIENT_C
     battery: thermal.BatterySpec = thermal.BatterySpec()
+    tuning: Tuning = Tuning()  # the twin's step, its servos' margin and punch, its contacts' softness
 
     @property
     def world_robot(self) -> Robot:
@@ -102,7 +112,7 @@ class World:
             return None
         if self.plant == "physics":
             from helisnake.sim.physics.twin import install  # imports mujoco only when asked for
-            return install(bus, self.world_robot, self.pole, self.mass, self.ambient, self.battery)
+            return install(bus, self.world_robot, self.pole, self.mass, self.ambient, self.battery, self.tuning)
         from helisnake.sim.plant_hook import install as kinematic
         hook = kinematic(bus, self.world_robot, self.pole.radius)
         hook.slide_at, hook.slide_left, hook.slide_speed = self.slide_at, self.slide, SLIDE_SPEED
@@ -132,6 +142,8 @@ def world_from(query: Query) -> World:
                                  fault_at=query["sensor_fault_at"])
     battery = thermal.BatterySpec(query["battery"])
     battery.check((robot or default_robot()).n_servos)
+    tuning = Tuning(step=query["step"], margin=query["servo_margin"], punch=query["servo_punch"],
+                    contact_time=query["contact_time"])
     return World(plant=query["plant"], robot=robot, pole=pole, mass=query["mass"], sensor=sensor,
                  slide_at=query["slide_at"], slide=query["slide"] if "slide_at" in query.given else 0.0,
-                 ambient=query["ambient"], battery=battery)
+                 ambient=query["ambient"], battery=battery, tuning=tuning)

@@ -39,10 +39,10 @@ import numpy as np
 
 from helisnake.model.robot import AXES, Robot
 from helisnake.sim.physics.pole import Pole
+from helisnake.sim.physics.tuning import CONTACT_TIME, TIMESTEP
 from helisnake.sim.physics.servos import WHEEL_KV
 
-TIMESTEP = 0.002  # s; the prototype's figures agreed within 2 % from 0.5 to 4 ms
-SOLREF = "0.005 1"  # contact time constant 5 ms: ~0.2 mm penetration, not the default's ~1 mm
+SOLREF = f"{CONTACT_TIME:g} 1"  # critically damped (tuning.py: the step and the contacts' time constant)
 CONDIM = 3  # sliding friction only: no torsional or rolling friction at a wheel's contact
 IMPRATIO = 100  # elliptic cones: friction as stiff as the normal; at 10 a stopped coil creeps ~10 mm/min
 FLOOR_MU = 1.0

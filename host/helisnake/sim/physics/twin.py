@@ -46,7 +46,8 @@ from helisnake.sim.bus import VirtualBus
 from helisnake.sim.physics import servos as law
 from helisnake.model import thermal
 from helisnake.sim.physics.heat import Heat
-from helisnake.sim.physics.mjcf import GRAVITY, TIMESTEP, Names, scene_model
+from helisnake.sim.physics.mjcf import GRAVITY, Names, scene_model
+from helisnake.sim.physics.tuning import CONTACT_TIME, TIMESTEP, Tuning
 from helisnake.sim.physics.pole import Pole
 from helisnake.sim.plant import place_on_pole
 from helisnake.sim.servo import VirtualServo
@@ -162,10 +163,14 @@ class Twin:
 
     def __init__(self, robot: Robot, pole: Pole, bus: VirtualBus, mass_scale: float = 1.0,
                  timestep: float = TIMESTEP, ambient: float = thermal.DEFAULT_AMBIENT_C,
-                 battery: thermal.BatterySpec = thermal.BatterySpec()) -> None:
+                 battery: thermal.BatterySpec = thermal.BatterySpec(), tuning: Tuning | None = None) -> None:
         self.robot, self.pole, self.bus = robot, pole, bus
+        self.tuning = tuning = tuning or Tuning(step=timestep)
+        timestep = tuning.step
         self.heat = Heat(robot.n_servos, ambient, battery)
         self.model = m = scene_model(robot, pole, mass_scale=mass_scale, timestep=timestep)
+        if tuning.contact_time != CONTACT_TIME:
+            m.geom_solref[:, 0] = tuning.contact_time
         self.data = mujoco.MjData(m)
         self.timestep = timestep
         self.at = at = Addresses.of(m, robot)
@@ -287,8 +292,9 @@ class Twin:
         self._drive = Drive(
             goal=np.clip(reg(GOAL_POSITION), reg(CW_LIMIT), reg(CCW_LIMIT))[:n_j],
             stride=law.profile_stride(speed[:n_j], self.robot.joint_max_speed, self.timestep),
-            compliance=ComplianceLaw(reg(CW_MARGIN)[:n_j], reg(CCW_MARGIN)[:n_j], reg(CW_SLOPE)[:n_j],
-                                  reg(CCW_SLOPE)[:n_j], reg(PUNCH)[:n_j], tl_j),
+            compliance=ComplianceLaw(self.tuning.margin * reg(CW_MARGIN)[:n_j],
+                                     self.tuning.margin * reg(CCW_MARGIN)[:n_j], reg(CW_SLOPE)[:n_j],
+                                     reg(CCW_SLOPE)[:n_j], self.tuning.punch * reg(PUNCH)[:n_j], tl_j),
             joint_stall=self.wiring.joint_sign * self.robot.joint_stall_torque,
             joint_torque_limit=tl_j, wheel_torque_limit=tl[n_j:],
             wheel_speed=self.wiring.wheel_sign * law.signed_speed(speed[n_j:].astype(np.int64)) * on[n_j:])
@@ -449,8 +455,8 @@ def _index(addresses: list[int]) -> Index:
 
 def install(bus: VirtualBus, robot: Robot, pole: Pole, mass_scale: float = 1.0,
             ambient: float = thermal.DEFAULT_AMBIENT_C,
-            battery: thermal.BatterySpec = thermal.BatterySpec()) -> Twin:
+            battery: thermal.BatterySpec = thermal.BatterySpec(), tuning: Tuning | None = None) -> Twin:
     """Put a twin on `bus` and return it."""
-    twin = Twin(robot, pole, bus, mass_scale, ambient=ambient, battery=battery)
+    twin = Twin(robot, pole, bus, mass_scale, ambient=ambient, battery=battery, tuning=tuning)
     bus.steppers.append(twin)
     return twin
