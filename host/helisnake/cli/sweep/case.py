@@ -2,7 +2,7 @@
 
 The world is the URL (robot file, pole diameter, μ, taper, mass); the controller is told
 only what a user would tell `climb` (the robot file, the pole diameter as measured, the
-friction and taper the user measured, pitch, speed, height, grip settings). The climb
+friction, taper and mass the user measured, pitch, speed, height, grip settings). The climb
 command's own steps plan it, open the port, climb and hold; the case then watches the
 world `hold_watch` seconds more, so a slow slide after the hold shows.
 
@@ -76,6 +76,11 @@ def climb_argv(case: dict[str, Any], port: str, robot_file: str) -> list[str]:
 
     argv = ["climb", "--port", port, "--robot", robot_file, "--pole-diameter", repr(told_diameter(case)),
             "--mu", repr(float(case.get("mu", 0.9))), "--taper", repr(float(case.get("taper", 0.0)))]
+    if "mass" in case:  # the world scales the robot's masses; the user weighs the robot
+        from helisnake.model.robot import load_robot
+
+        robot = load_robot(robot_file)
+        argv += ["--mass", repr(float(case["mass"]) * robot.links * robot.link_mass)]
     for name, o in CONTROLLER.items():
         if name in case and name != "pole_diameter":
             argv += [o.flag, repr(float(case[name]))]
