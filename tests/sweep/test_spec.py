@@ -15,6 +15,7 @@ from scipy.stats import qmc
 from helisnake.cli import build_parser
 from helisnake.cli.sweep.case import case_key, climb_argv, world_url
 from helisnake.cli.sweep.spec import load_spec, told_diameter
+from helisnake.errors import ConfigError
 from helisnake.model.robot import robot_from_dict
 from helisnake.sim.physics.twin import PLACE_HEIGHT
 
@@ -99,6 +100,31 @@ compliance_slope = 8
     assert (args.pitch, args.speed, args.height, args.squeeze, args.compliance_slope, args.mu, args.taper) == \
         (20.0, 0.8, 0.07, 0.002, 8, 0.45, -0.01)
     assert args.port == url and args.robot == str(robot)
+    # the user weighed the robot the world made 1.5 times heavier (7 modules of 0.43 kg)
+    assert args.mass == pytest.approx(1.5 * 7 * 0.43)
+    assert args.grip_loop  # the closed-loop squeeze unless the spec opens it
+
+
+def test_a_diameter_error_share_and_an_open_loop_spec(tmp_path):
+    s = spec(tmp_path, """
+[sweep]
+open_loop_grip = true
+[world]
+pole_diameter = 0.2
+diameter_error_share = [-0.1, 0.05]
+[controller]
+height = 0.05
+""")
+    robot = tmp_path / "robot.toml"
+    told = []
+    for case in s.cases():
+        robot.write_text(case["robot_toml"])
+        args = build_parser().parse_args(climb_argv(case, world_url(case, str(robot)), str(robot)))
+        assert not args.grip_loop and "mass" not in case and args.mass is None
+        told.append(args.pole_diameter)
+    assert told == pytest.approx([0.18, 0.21])
+    with pytest.raises(ConfigError, match="diameter_error_share = -1.5"):
+        spec(tmp_path, "[world]\ndiameter_error_share = -1.5\n[controller]\nheight = 0.05")
 
 
 def test_robot_changes_make_the_robot_file_the_case_runs(tmp_path):

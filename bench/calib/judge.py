@@ -1,0 +1,183 @@
+"""Judge the grip analysis against a calibration sweep (bench/calib.toml): the seeded split
+into a fit half and a judging half, the planner's verdict on each case, and both confusion
+matrices, as bench/SWEEP.md shows them.
+
+    python bench/calib/judge.py RESULTS.parquet [--open OPEN.parquet] [--rules]
+
+The verdicts are those the sweep recorded (`planner_go`); `verdict` recomputes one with the
+code as it stands, as the sweep's case does (tests/sweep/test_calibration.py checks that the
+committed results are this code's). `--rules` also judges candidate verdict rules on the same
+twin outcomes: a rule changes what the planner says, not what the twin does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+SPEC = ROOT / "bench" / "calib.toml"
+SPLIT_SEED = 16  # the split's own seed (numpy default_rng): which cases fit, which judge
+KEYS = ("pole_diameter", "mu", "mass", "taper", "diameter_error_share", "pitch")
+TWIN = ("climbed", "refused", "held", "slid")
+SLIDE_LIMIT = 0.02  # m: the spec's; "slid" is a fall of the centre of mass beyond it
+
+
+def cases() -> list[dict[str, Any]]:
+    from helisnake.cli.sweep.spec import load_spec
+
+    return load_spec(SPEC).cases()
+
+
+def halves(n: int, seed: int = SPLIT_SEED) -> tuple[set[int], set[int]]:
+    """The case indices (the sampler's order) of the fit half and the judging half."""
+    order = np.random.default_rng(seed).permutation(n)
+    return set(order[: n // 2].tolist()), set(order[n // 2:].tolist())
+
+
+def _ident(row: dict[str, Any]) -> tuple[float, ...]:
+    return tuple(round(float(row[k]), 6) for k in KEYS)
+
+
+def indexed(rows: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
+    """Each row under its case's index in the sampler's order."""
+    where = {_ident(c): i for i, c in enumerate(cases())}
+    return {where[_ident(r)]: r for r in rows}
+
+
+def verdict(case: dict[str, Any]) -> dict[str, Any]:
+    """The planner's verdict on a case, as the sweep's case computes it (the code as it stands)."""
+    from helisnake.cli.sweep.case import _planner
+
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "robot.toml"
+        f.write_text(case["robot_toml"], encoding="utf-8")
+        return _planner(case, str(f))
+
+
+def truth(row: dict[str, Any]) -> str:
+    """The twin's verdict: climbed, held (safely), slid (or fell); a refused case is what the
+    twin did with the refusal ignored (probe_refused)."""
+    return row["twin_outcome"]
+
+
+def confusion(pairs: list[tuple[bool, str]]) -> dict[str, Any]:
+    """Planner go/refuse against the twin's outcome; agreement: go where the twin climbed,
+    refuse where it did not; unsafe: go where it slid."""
+    c = Counter(pairs)
+    judged = [(g, t) for g, t in pairs if t in ("climbed", "held", "slid")]
+    agree = sum(1 for g, t in judged if g == (t == "climbed"))
+    return {"table": c, "n": len(judged), "agree": agree,
+            "unsafe": sum(1 for g, t in judged if g and t == "slid"),
+            "go": sum(1 for g, _ in judged if g), "climbed": sum(1 for _, t in judged if t == "climbed")}
+
+
+def markdown(title: str, conf: dict[str, Any]) -> str:
+    c = conf["table"]
+    cols = ("climbed", "held", "slid", "not run")
+    lines = [f"**{title}** ({conf['n']} cases judged)", "",
+             "| planner | twin climbed | held safely (fault, hold, < 2 cm) | slid or fell (> 2 cm) | not run |",
+             "|---|---:|---:|---:|---:|"]
+    for go, label in ((True, "holds (go)"), (False, "refuses")):
+        lines.append(f"| {label} | " + " | ".join(str(c.get((go, t), 0)) for t in cols) + " |")
+    n = conf["n"]
+    lines += ["", f"Agreement {conf['agree']} of {n} ({100.0 * conf['agree'] / max(n, 1):.1f} %); "
+              f"unsafe (holds, slid > 2 cm) {conf['unsafe']}."]
+    return "\n".join(lines)
+
+
+def hold_force(case: dict[str, Any]) -> tuple[float, float]:
+    """(N, N): the most the recommended coil presses with every holding torque within the
+    planner's HOLD_SHARE of stall (the squeeze loop's own limit), and the need W / (μ · use),
+    from the planner's analysis of the case (its torque grows linearly with the force)."""
+    from helisnake.cli.sweep.spec import told_diameter
+    from helisnake.model import grip
+    from helisnake.model.robot import robot_from_dict
+    from helisnake.planner import HOLD_SHARE, plan, plan_grip
+    import tomllib
+
+    robot = robot_from_dict(tomllib.loads(case["robot_toml"]))
+    phi = math.radians(case["pitch"])
+    p = plan(robot, phi, pole_diameter=told_diameter(case))
+    g = plan_grip(robot, p.helix, grip.Surface(case["mu"]), mass=case["mass"] * robot.links * robot.link_mass,
+                  taper=case["taper"], height=case["height"])
+    st = g.strained
+    per_n = (st.joint_torque - st.gravity_torque) / max(st.normal_available, 1e-9)
+    room = HOLD_SHARE * st.stall_torque - st.gravity_torque
+    return float(np.min(room / np.maximum(per_n, 1e-12))), float(g.analysis.normal_required)
+
+
+BANDS = ((-0.10, -0.03), (-0.03, -0.01), (-0.01, 0.01), (0.01, 0.03), (0.03, 0.10))
+
+
+def report(rows: list[dict[str, Any]], open_rows: list[dict[str, Any]] | None, rules: bool) -> str:
+    """bench/SWEEP.md's calibration section: both halves' confusion, by diameter error, the
+    candidate verdict rules, closed against open loop."""
+    by = indexed(rows)
+    all_cases = cases()
+    fit, judge = halves(len(all_cases))
+    out = []
+    pairs: dict[str, list[tuple[bool, str]]] = {"fit": [], "judge": []}
+    for i, row in sorted(by.items()):
+        pairs["fit" if i in fit else "judge"].append((bool(row["planner_go"]), truth(row)))
+    for name, title in (("fit", "Fit half"), ("judge", "Judging half")):
+        out.append(markdown(title, confusion(pairs[name])))
+    out.append("**The twin's outcome by the error in the diameter told** (share of the diameter; all cases)\n\n"
+               "| diameter error | cases | climbed | held safely | slid or fell | planner holds, slid |\n"
+               "|---|---:|---:|---:|---:|---:|")
+    for lo, hi in BANDS:
+        band = [r for r in rows if lo <= r["diameter_error_share"] < hi or (hi == BANDS[-1][1] and r["diameter_error_share"] == hi)]
+        c = Counter(truth(r) for r in band)
+        unsafe = sum(1 for r in band if r["planner_go"] and truth(r) == "slid")
+        out[-1] += (f"\n| {lo:+.0%} … {hi:+.0%} | {len(band)} | {c['climbed']} | {c['held']} | {c['slid']} | {unsafe} |")
+    if rules:
+        lines = ["**Candidate verdicts** (recommended grip holds, and the coil presses X times the need "
+                 "W / (μ · use) with every holding torque within 70 % of stall)\n",
+                 "| X | fit: agreement | fit: unsafe | judging: agreement | judging: unsafe | climbed cases refused |",
+                 "|---:|---:|---:|---:|---:|---:|"]
+        force = {i: hold_force(all_cases[i]) for i in by}
+        for x in (1.0, 1.2, 1.5, 2.0):
+            res = {}
+            for name, part in (("fit", fit), ("judge", judge)):
+                pr = [(bool(by[i]["planner_go"]) and force[i][0] >= x * force[i][1], truth(by[i]))
+                      for i in sorted(by) if i in part]
+                res[name] = confusion(pr)
+            lost = sum(1 for i in by if truth(by[i]) == "climbed" and not (by[i]["planner_go"] and force[i][0] >= x * force[i][1]))
+            f, j = res["fit"], res["judge"]
+            lines.append(f"| {x:g} | {100 * f['agree'] / f['n']:.1f} % | {f['unsafe']} | "
+                         f"{100 * j['agree'] / j['n']:.1f} % | {j['unsafe']} | {lost} |")
+        out.append("\n".join(lines))
+    if open_rows is not None:
+        closed = sum(1 for r in rows if truth(r) == "climbed")
+        opened = sum(1 for r in open_rows if truth(r) == "climbed")
+        out.append(f"Climbed on the twin (the climb's grip, refusal ignored): closed loop {closed} of {len(rows)}, "
+                   f"open loop {opened} of {len(open_rows)}"
+                   + (f" ({closed / opened:.2f}×)." if opened else "."))
+    cpu = sorted(r["cpu_s"] for r in rows)
+    out.append(f"Cost: {len(rows)} cases, CPU per case median {cpu[len(cpu) // 2]:.2f} s (max {cpu[-1]:.2f} s), "
+               f"{sum(cpu) / 3600:.2f} CPU-hours in all.")
+    return "\n\n".join(out) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    from helisnake.cli.sweep import store
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("results")
+    ap.add_argument("--open", help="the same sweep open loop (bench/calib-open.toml)")
+    ap.add_argument("--rules", action="store_true", help="also the candidate verdict rules (recomputes the plans)")
+    a = ap.parse_args(argv)
+    rows, _ = store.read(a.results)
+    print(report(rows, store.read(a.open)[0] if a.open else None, a.rules), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
