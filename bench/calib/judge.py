@@ -88,8 +88,8 @@ def markdown(title: str, conf: dict[str, Any]) -> str:
     for go, label in ((True, "holds (go)"), (False, "refuses")):
         lines.append(f"| {label} | " + " | ".join(str(c.get((go, t), 0)) for t in cols) + " |")
     n = conf["n"]
-    lines += ["", f"Agreement {conf['agree']} of {n} ({100.0 * conf['agree'] / max(n, 1):.1f} %); "
-              f"unsafe (holds, slid > 2 cm) {conf['unsafe']}."]
+    lines += ["", (f"Agreement {conf['agree']} of {n} ({100.0 * conf['agree'] / max(n, 1):.1f} %); "
+              f"unsafe (holds, slid > 2 cm) {conf['unsafe']}.")]
     return "\n".join(lines)
 
 
@@ -97,11 +97,12 @@ def hold_force(case: dict[str, Any]) -> tuple[float, float]:
     """(N, N): the most the recommended coil presses with every holding torque within the
     planner's HOLD_SHARE of stall (the squeeze loop's own limit), and the need W / (μ · use),
     from the planner's analysis of the case (its torque grows linearly with the force)."""
+    import tomllib
+
     from helisnake.cli.sweep.spec import told_diameter
     from helisnake.model import grip
     from helisnake.model.robot import robot_from_dict
     from helisnake.planner import HOLD_SHARE, plan, plan_grip
-    import tomllib
 
     robot = robot_from_dict(tomllib.loads(case["robot_toml"]))
     phi = math.radians(case["pitch"])
@@ -117,12 +118,12 @@ def hold_force(case: dict[str, Any]) -> tuple[float, float]:
 BANDS = ((-0.10, -0.03), (-0.03, -0.01), (-0.01, 0.01), (0.01, 0.03), (0.03, 0.10))
 
 
-def report(rows: list[dict[str, Any]], open_rows: list[dict[str, Any]] | None, rules: bool) -> str:
-    """bench/SWEEP.md's calibration section: both halves' confusion, by diameter error, the
-    candidate verdict rules, closed against open loop."""
+def report(rows: list[dict[str, Any]], open_rows: list[dict[str, Any]] | None) -> str:
+    """bench/SWEEP.md's calibration section: both halves' confusion, the outcome by diameter
+    error, closed against open loop, the cost."""
     by = indexed(rows)
     all_cases = cases()
-    fit, judge = halves(len(all_cases))
+    fit, _ = halves(len(all_cases))
     out = []
     pairs: dict[str, list[tuple[bool, str]]] = {"fit": [], "judge": []}
     for i, row in sorted(by.items()):
@@ -137,23 +138,6 @@ def report(rows: list[dict[str, Any]], open_rows: list[dict[str, Any]] | None, r
         c = Counter(truth(r) for r in band)
         unsafe = sum(1 for r in band if r["planner_go"] and truth(r) == "slid")
         out[-1] += (f"\n| {lo:+.0%} … {hi:+.0%} | {len(band)} | {c['climbed']} | {c['held']} | {c['slid']} | {unsafe} |")
-    if rules:
-        lines = ["**Candidate verdicts** (recommended grip holds, and the coil presses X times the need "
-                 "W / (μ · use) with every holding torque within 70 % of stall)\n",
-                 "| X | fit: agreement | fit: unsafe | judging: agreement | judging: unsafe | climbed cases refused |",
-                 "|---:|---:|---:|---:|---:|---:|"]
-        force = {i: hold_force(all_cases[i]) for i in by}
-        for x in (1.0, 1.2, 1.5, 2.0):
-            res = {}
-            for name, part in (("fit", fit), ("judge", judge)):
-                pr = [(bool(by[i]["planner_go"]) and force[i][0] >= x * force[i][1], truth(by[i]))
-                      for i in sorted(by) if i in part]
-                res[name] = confusion(pr)
-            lost = sum(1 for i in by if truth(by[i]) == "climbed" and not (by[i]["planner_go"] and force[i][0] >= x * force[i][1]))
-            f, j = res["fit"], res["judge"]
-            lines.append(f"| {x:g} | {100 * f['agree'] / f['n']:.1f} % | {f['unsafe']} | "
-                         f"{100 * j['agree'] / j['n']:.1f} % | {j['unsafe']} | {lost} |")
-        out.append("\n".join(lines))
     if open_rows is not None:
         closed = sum(1 for r in rows if truth(r) == "climbed")
         opened = sum(1 for r in open_rows if truth(r) == "climbed")
@@ -166,6 +150,67 @@ def report(rows: list[dict[str, Any]], open_rows: list[dict[str, Any]] | None, r
     return "\n\n".join(out) + "\n"
 
 
+def rules_table(rows: list[dict[str, Any]]) -> str:
+    """Candidate verdicts judged on the same twin outcomes: the recorded verdict, and the coil
+    pressing X times the need within HOLD_SHARE of stall (recomputes each plan)."""
+    by = indexed(rows)
+    all_cases = cases()
+    fit, judge = halves(len(all_cases))
+    lines = [("**Candidate verdicts** (recommended grip holds, and the coil presses X times the need "
+             "W / (μ · use) with every holding torque within 70 % of stall)\n"),
+             "| X | fit: agreement | fit: unsafe | judging: agreement | judging: unsafe | climbed cases refused |",
+             "|---:|---:|---:|---:|---:|---:|"]
+    force = {i: hold_force(all_cases[i]) for i in by}
+    for x in (1.0, 1.2, 1.5, 2.0):
+        res = {}
+        for name, part in (("fit", fit), ("judge", judge)):
+            pr = [(bool(by[i]["planner_go"]) and force[i][0] >= x * force[i][1], truth(by[i]))
+                  for i in sorted(by) if i in part]
+            res[name] = confusion(pr)
+        lost = sum(1 for i in by if truth(by[i]) == "climbed"
+                   and not (by[i]["planner_go"] and force[i][0] >= x * force[i][1]))
+        f, j = res["fit"], res["judge"]
+        lines.append(f"| {x:g} | {100 * f['agree'] / f['n']:.1f} % | {f['unsafe']} | "
+                     f"{100 * j['agree'] / j['n']:.1f} % | {j['unsafe']} | {lost} |")
+    return "\n".join(lines) + "\n"
+
+
+def convergence(coarse: list[dict[str, Any]], fine: list[dict[str, Any]]) -> str:
+    """The same cases at the chosen step and at half of it: verdicts identical, climb speeds."""
+    a, b = indexed(coarse), indexed(fine)
+    both = sorted(set(a) & set(b))
+    same = [i for i in both if truth(a[i]) == truth(b[i])]
+    lines = [(f"Verdicts identical at the step and at half of it: {len(same)} of {len(both)} "
+             f"({100.0 * len(same) / max(len(both), 1):.1f} %).")]
+    flips = [f"{i}: {truth(a[i])} → {truth(b[i])}" for i in both if i not in same]
+    if flips:
+        lines.append("Flipped (case: chosen step → half): " + "; ".join(flips) + ".")
+    speeds = [(i, a[i]["plant_speed_m_s"], b[i]["plant_speed_m_s"]) for i in both
+              if truth(a[i]) == truth(b[i]) == "climbed"]
+    if speeds:
+        dev = [100.0 * (y / x - 1.0) for _, x, y in speeds]
+        lines.append(f"Climb speed (plant) of the {len(speeds)} cases climbed at both: half step against "
+                     f"the chosen one " + ", ".join(f"{d:+.1f} %" for d in dev) + ".")
+    return "\n".join(lines) + "\n"
+
+
+def sensitivity(rows: list[dict[str, Any]], key: str) -> str:
+    """Each world's outcome as `key` varies: the same in each, or the flips."""
+    worlds: dict[tuple[float, float], dict[float, dict[str, Any]]] = {}
+    for r in rows:
+        worlds.setdefault((r["pole_diameter"], r["mu"]), {})[r[key]] = r
+    lines = ["| pole (m) | μ | " + " | ".join(f"{key} {v:g}" for v in sorted(next(iter(worlds.values())))) + " |",
+             "|---:|---:|" + "---|" * len(next(iter(worlds.values())))]
+    flips = 0
+    for (d, mu), by in sorted(worlds.items()):
+        cells = [f"{r['outcome']} ({r['plant_speed_m_s'] * 60:.3f} m/min)" if r["outcome"] == "climbed"
+                 else r["outcome"] for _, r in sorted(by.items())]
+        flips += len({r["outcome"] for r in by.values()}) > 1
+        lines.append(f"| {d:g} | {mu:g} | " + " | ".join(cells) + " |")
+    lines.append(f"\nOutcome flipped in {flips} of {len(worlds)} worlds.")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     from helisnake.cli.sweep import store
 
@@ -173,9 +218,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("results")
     ap.add_argument("--open", help="the same sweep open loop (bench/calib-open.toml)")
     ap.add_argument("--rules", action="store_true", help="also the candidate verdict rules (recomputes the plans)")
+    ap.add_argument("--half-step", metavar="FINE.parquet", help="the same cases at half the step (bench/calib-step.toml)")
+    ap.add_argument("--sensitivity", nargs=2, metavar=("KEY", "SENS.parquet"), help="a sensitivity sweep's table")
     a = ap.parse_args(argv)
     rows, _ = store.read(a.results)
-    print(report(rows, store.read(a.open)[0] if a.open else None, a.rules), end="")
+    if a.sensitivity:
+        print(sensitivity(store.read(a.sensitivity[1])[0], a.sensitivity[0]), end="")
+        return 0
+    if a.half_step:
+        print(convergence(rows, store.read(a.half_step)[0]), end="")
+        return 0
+    print(report(rows, store.read(a.open)[0] if a.open else None), end="")
+    if a.rules:
+        print("\n" + rules_table(rows), end="")
     return 0
 
 
