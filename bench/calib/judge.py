@@ -194,11 +194,16 @@ def convergence(coarse: list[dict[str, Any]], fine: list[dict[str, Any]]) -> str
     return "\n".join(lines) + "\n"
 
 
-def sensitivity(rows: list[dict[str, Any]], key: str) -> str:
-    """Each world's outcome as `key` varies: the same in each, or the flips."""
+def sensitivity(rows: list[dict[str, Any]], key: str, default: float,
+                baseline: list[dict[str, Any]] | None = None) -> str:
+    """Each world's outcome as `key` varies: the same in each, or the flips. `baseline`: the
+    same worlds with the twin's own settings, as `key` = `default`."""
     worlds: dict[tuple[float, float], dict[float, dict[str, Any]]] = {}
     for r in rows:
         worlds.setdefault((r["pole_diameter"], r["mu"]), {})[r[key]] = r
+    for r in baseline or []:
+        if (r["pole_diameter"], r["mu"]) in worlds:
+            worlds[(r["pole_diameter"], r["mu"])][default] = r
     lines = ["| pole (m) | μ | " + " | ".join(f"{key} {v:g}" for v in sorted(next(iter(worlds.values())))) + " |",
              "|---:|---:|" + "---|" * len(next(iter(worlds.values())))]
     flips = 0
@@ -220,10 +225,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rules", action="store_true", help="also the candidate verdict rules (recomputes the plans)")
     ap.add_argument("--half-step", metavar="FINE.parquet", help="the same cases at half the step (bench/calib-step.toml)")
     ap.add_argument("--sensitivity", nargs=2, metavar=("KEY", "SENS.parquet"), help="a sensitivity sweep's table")
+    ap.add_argument("--baseline", metavar="SENS.parquet", help="its worlds at the twin's own settings (servo_margin 1)")
     a = ap.parse_args(argv)
     rows, _ = store.read(a.results)
     if a.sensitivity:
-        print(sensitivity(store.read(a.sensitivity[1])[0], a.sensitivity[0]), end="")
+        from helisnake.sim.world import OPTIONS
+
+        key = a.sensitivity[0]
+        default = next(o.default for o in OPTIONS if o.name == key)
+        base = [r for r in store.read(a.baseline)[0] if r["servo_margin"] == 1.0] if a.baseline else None
+        print(sensitivity(store.read(a.sensitivity[1])[0], key, default, base), end="")
         return 0
     if a.half_step:
         print(convergence(rows, store.read(a.half_step)[0]), end="")
