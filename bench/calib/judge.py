@@ -138,12 +138,16 @@ def report(rows: list[dict[str, Any]], open_rows: list[dict[str, Any]] | None) -
         c = Counter(truth(r) for r in band)
         unsafe = sum(1 for r in band if r["planner_go"] and truth(r) == "slid")
         out[-1] += (f"\n| {lo:+.0%} … {hi:+.0%} | {len(band)} | {c['climbed']} | {c['held']} | {c['slid']} | {unsafe} |")
-    if open_rows is not None:
-        closed = sum(1 for r in rows if truth(r) == "climbed")
-        opened = sum(1 for r in open_rows if truth(r) == "climbed")
-        out.append(f"Climbed on the twin (the climb's grip, refusal ignored): closed loop {closed} of {len(rows)}, "
-                   f"open loop {opened} of {len(open_rows)}"
-                   + (f" ({closed / opened:.2f}×)." if opened else "."))
+    if open_rows is not None:  # on the cases run both ways (an open-loop sweep may be partial)
+        ob = indexed(open_rows)
+        both = sorted(set(ob) & set(by))
+        closed = sum(1 for i in both if truth(by[i]) == "climbed")
+        opened = sum(1 for i in both if truth(ob[i]) == "climbed")
+        c_out = Counter(truth(ob[i]) for i in both)
+        out.append(f"Climbed on the twin (the recommended grip, refusal ignored), on the {len(both)} cases run "
+                   f"both ways: closed loop {closed}, open loop {opened}"
+                   + (f" ({closed / opened:.2f}×)" if opened else "")
+                   + f". Open loop, the others: held {c_out['held']}, slid or fell {c_out['slid']}.")
     cpu = sorted(r["cpu_s"] for r in rows)
     out.append(f"Cost: {len(rows)} cases, CPU per case median {cpu[len(cpu) // 2]:.2f} s (max {cpu[-1]:.2f} s), "
                f"{sum(cpu) / 3600:.2f} CPU-hours in all.")
