@@ -142,3 +142,27 @@ def test_joints_beyond_stall_refuse_a_given_grip():
     assert torque_share(g.strained) > 1.0
     with pytest.raises(GripRefused, match="joints must hold .* beyond the servos' 3.7 N·m stall"):
         g.check()
+
+
+@pytest.mark.parametrize("mu, give", [(math.nan, 0.0), (0.0, 0.0), (-0.5, 0.0), (3.5, 0.0), (math.inf, 0.0),
+                                      (0.9, -1e-3), (0.9, math.nan), (0.9, -0.5)])
+def test_an_impossible_surface_is_refused(mu, give):
+    with pytest.raises(GripRefused):
+        Surface(mu, give)
+
+
+@pytest.mark.parametrize("mu, give", [(0.05, 0.0), (2.9, 0.0), (3.0, 0.0), (0.9, 2e-3), (0.9, 0.0)])
+def test_a_possible_surface_is_taken(mu, give):
+    assert (Surface(mu, give).mu, Surface(mu, give).give) == (mu, give)
+
+
+@pytest.mark.parametrize("squeeze, stiffness", [(-1e-3, 92.0), (-0.5, 92.0), (math.nan, 92.0), (2e-3, 0.0),
+                                                (2e-3, -0.5), (2e-3, math.nan), (2e-3, math.inf)])
+def test_an_impossible_squeeze_or_stiffness_is_refused(squeeze, stiffness):
+    with pytest.raises(GripRefused):
+        analyse(ROBOT, math.radians(15), 0.1275, Surface(), squeeze, stiffness)
+
+
+def test_a_stiffness_below_one_is_still_a_stiffness():
+    a = analyse(ROBOT, math.radians(15), 0.1275, Surface(), 2e-3, 0.5)
+    assert a.stiffness == 0.5 and a.grip_margin < 1.0
