@@ -45,7 +45,7 @@ venv: $(VENV)/.stamp
 $(VENV)/.stamp: pyproject.toml
 	@test -x $(PY) || scripts/step.sh venv "Python venv $(VENV)" $(PYTHON) -m venv $(VENV)
 	@scripts/step.sh pip "helisnake and its Python dependencies into $(VENV)" \
-	  sh -c "$(PY) -m pip install --upgrade pip && $(PY) -m pip install -e '.[test,plot]'"
+	  sh -c "$(PY) -m pip install --upgrade pip && $(PY) -m pip install -e '.[test,plot,mutation]'"
 	@touch $@
 
 test: setup $(TEST_DEPS)
