@@ -94,7 +94,7 @@ def _add_option(p: argparse.ArgumentParser, o: Option, text: str | None = None,
     if o.type is not float:
         raise TypeError(f"{o.name}: only float options are parsed")  # a new type needs its parser here
     p.add_argument(o.flag, dest=o.name, type=finite_float, metavar=o.metavar,
-                   default=o.default if default is None else default, required=o.default is None,
+                   default=o.default if default is None else default, required=o.required,
                    help=o.cli_help(text, None if default is None else f"{default:g}").replace("%", "%%"))
 
 
@@ -379,6 +379,9 @@ class _Job:
     hook: PlantView | None = None
     origin: float = 0.0  # the link clock's reading the run's times (and stamps) count from
     signum: int | None = None  # the signal that stopped the run
+    given: float | None = None  # m, --pole-diameter as given (None: left to the feel)
+    replan: Callable[[float], tuple[ClimbPlan, Any]] | None = None  # the climb on the pole felt
+    measured: float = math.nan  # m, the pole the wrap felt
 
 
 def run(args: argparse.Namespace) -> int:
@@ -395,37 +398,81 @@ def run(args: argparse.Namespace) -> int:
 
 def _plan(args: argparse.Namespace, refuse: bool = True) -> _Job:
     """Parse and plan: every option in range, the robot, the grip, the ClimbPlan; nothing opened yet.
-    refuse=False plans a grip the analysis refuses anyway (`helisnake sweep` asks the twin about it)."""
-    from helisnake.cli.plan_cmd import endurance_from_args, grip_from_args
-    from helisnake.controller.climber import ClimbPlan
+    refuse=False plans a grip the analysis refuses anyway (`helisnake sweep` asks the twin about it).
+    With no --pole-diameter a climb plans what it can before the pole is felt (a pole the robot
+    can coil at this pitch, the speed) and the rest once it is (`_Job.replan`)."""
+    from helisnake.controller.pole_feel import pole_range
     from helisnake.model.robot import default_robot, load_robot
-    from helisnake.planner import plan as plan_helix
 
     _check_args(args)
     robot = load_robot(args.robot) if args.robot is not None else default_robot()
-    _check_plan(args, robot)
-    # Grip analysis before anything moves: a plan that cannot hold is refused here (unless a
-    # sweep probes it), and the recommended squeeze and compliance are what the climb (and a
-    # descent: the same grip) applies unless they were given.
-    planned = plan_helix(robot, math.radians(args.pitch), pole_diameter=args.pole_diameter)
-    grip = grip_from_args(args, planned)
-    if refuse:
-        grip.check()
-    if args.mode == "climb" and refuse:
-        # the servos' temperature limits: a climb they cannot come back down from is refused here
-        reason = endurance_from_args(args, robot, grip, option("speed").from_cli(args.speed),
-                                     planned.helix.radius).refusal()
-        if reason is not None:
-            raise ConfigError(f"--height {args.height:g} m: {reason}")
-    if args.squeeze is None:
-        args.squeeze = grip.squeeze
+    given, squeeze = args.pole_diameter, args.squeeze
+    if given is None and args.mode == "descend":
+        raise ConfigError("descend: --pole-diameter is needed (the pole a climb measured: its summary's "
+                          "pole.measured_m)")
+    if given is None:
+        try:
+            thinnest, thickest = pole_range(robot, math.radians(args.pitch))
+        except HelisnakeError as e:
+            raise ConfigError(f"--pitch {args.pitch:g}°: {e}") from None
+        args.pole_diameter = thickest  # provisional: the pitch, speeds and rates are checked on it
         _check_plan(args, robot)
-    given = {o.name: o.from_cli(getattr(args, o.name)) for o in OPTIONS}
-    plan = ClimbPlan(**{o.name: given[o.name] for o in OPTIONS if o.owner == "ClimbPlan"},
+        plan, limits, _ = _plan_pole(args, robot, refuse, analyse=False)
+        args.pole_diameter = None
+        job = _Job(robot, plan, limits, None)
+    else:
+        job = _Job(robot, *_plan_pole(args, robot, refuse))
+
+    def replan(diameter: float) -> tuple[ClimbPlan, Any]:
+        """The climb planned again on the pole the wrap felt, said before the wheels turn."""
+        print(f"pole measured: {diameter:.4f} m", flush=True)
+        args.pole_diameter, args.squeeze = diameter, squeeze
+        try:
+            job.plan, job.limits, job.grip = _plan_pole(args, robot, refuse)
+        finally:
+            args.pole_diameter = given
+        job.measured = diameter
+        if job.grip is not None:
+            print(_grip_line(job.grip), flush=True)
+        return job.plan, job.grip.analysis if job.grip is not None else None
+
+    job.given, job.replan = given, replan
+    return job
+
+
+def _plan_pole(args: argparse.Namespace, robot: Robot, refuse: bool,
+               analyse: bool = True) -> tuple[ClimbPlan, HealthLimits, GripPlan | None]:
+    """The ClimbPlan, limits and grip on args.pole_diameter (`analyse` False: no grip analysis yet)."""
+    from helisnake.cli.plan_cmd import endurance_from_args, grip_from_args
+    from helisnake.controller.climber import ClimbPlan
+    from helisnake.planner import plan as plan_helix
+
+    _check_plan(args, robot)
+    grip = None
+    if analyse:
+        # Grip analysis before the wheels turn: a plan that cannot hold is refused here (unless a
+        # sweep probes it), and the recommended squeeze and compliance are what the climb (and a
+        # descent: the same grip) applies unless they were given.
+        planned = plan_helix(robot, math.radians(args.pitch), pole_diameter=args.pole_diameter)
+        grip = grip_from_args(args, planned)
+        if refuse:
+            grip.check()
+        if args.mode == "climb" and refuse:
+            # the servos' temperature limits: a climb they cannot come back down from is refused here
+            reason = endurance_from_args(args, robot, grip, option("speed").from_cli(args.speed),
+                                         planned.helix.radius).refusal()
+            if reason is not None:
+                raise ConfigError(f"--height {args.height:g} m: {reason}")
+        if args.squeeze is None:
+            args.squeeze = grip.squeeze
+            _check_plan(args, robot)
+    given = {o.name: o.from_cli(getattr(args, o.name)) for o in OPTIONS if getattr(args, o.name) is not None}
+    plan = ClimbPlan(**{o.name: given[o.name] for o in OPTIONS if o.owner == "ClimbPlan" and o.name in given},
                      **{c.name: getattr(args, c.name) for c in CHOICES if c.owner == "ClimbPlan"},
-                     compliance_slope=grip.slope, descend=args.descend, grip_loop=args.grip_loop)
+                     compliance_slope=grip.slope if grip is not None else None, descend=args.descend,
+                     grip_loop=args.grip_loop)
     limits = HealthLimits(**{o.name: given[o.name] for o in OPTIONS if o.owner == "HealthLimits"})
-    return _Job(robot, plan, limits, grip)
+    return plan, limits, grip
 
 
 def _open_outputs(args: argparse.Namespace, stack: ExitStack, job: _Job) -> None:
@@ -495,8 +542,9 @@ def _open_link(args: argparse.Namespace, stack: ExitStack, job: _Job) -> BridgeC
 
 def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResult | int:
     """Run the climber; an exit status instead when a second signal broke the run."""
-    from helisnake.controller.climber import CheckFailed, Climber, Cycle
+    from helisnake.controller.climber import CheckFailed, Cycle
     from helisnake.controller.descend import Descender
+    from helisnake.controller.pole_feel import PoleFeelingClimber
 
     recorder = job.recorder
     assert recorder is not None
@@ -507,9 +555,22 @@ def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResu
             o(c)
 
     stopper = _Stopper(recorder, job.capture, job.recording)
-    climber = (Descender if args.mode == "descend" else Climber)(
-        link, job.robot, job.plan, job.limits, observe, args.port, stop=stopper,
-        grip=job.grip.analysis if job.grip is not None else None)
+    hands = job.hook if hasattr(job.hook, "let_go") else None  # the twin's: told as a person would be
+
+    def let_go(words: str) -> None:
+        print(f"grip: {words}", flush=True)
+        if hands is not None:
+            hands.let_go()
+
+    if hands is not None:
+        hands.await_word()
+    common = dict(stop=stopper, grip=job.grip.analysis if job.grip is not None else None)
+    if args.mode == "descend":
+        climber = Descender(link, job.robot, job.plan, job.limits, observe, args.port, **common)
+    else:
+        # the wrap closes until it feels the pole, and the climb is planned on the pole it measured
+        climber = PoleFeelingClimber(link, job.robot, job.plan, job.limits, observe, args.port, let_go=let_go,
+                                     given=job.given, replan=job.replan, **common)
     try:
         with stopper:
             try:
@@ -534,6 +595,8 @@ def _summarise(args: argparse.Namespace, job: _Job, result: ClimbResult) -> int:
     recorder, summary_file, capture = job.recorder, job.summary_file, job.capture
     assert recorder is not None
     summary = recorder.summary(result)
+    # the pole as given and as the wrap felt it (the climb's plan is the felt one's)
+    summary["pole"] = {"given_m": job.given, "measured_m": job.measured if math.isfinite(job.measured) else None}
     errors = [f.message for f in result.faults if f.kind == FaultKind.OUTPUT]
     if summary_file is not None:
         try:

@@ -19,7 +19,7 @@ from helisnake.servo.dxl import SLOPE_LEVELS, slope_stiffness
 from helisnake.servo.mapping import encode_wheel_speed
 
 # the paper's climb: the climb options' defaults (controller/options.py), in the CLI's units
-PAPER_POLE_DIAMETER = option("pole_diameter").default  # m
+from helisnake.sim.physics.pole import PAPER_POLE_DIAMETER  # noqa: E402 - m, the paper's pole
 PAPER_PITCH_DEG = option("pitch").default
 PAPER_CLIMB_M_PER_MIN = option("speed").default
 

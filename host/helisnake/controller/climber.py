@@ -54,7 +54,7 @@ from helisnake.controller.height import HeightEstimator, HeightSource, check_sen
 from helisnake.controller.options import check_fields, choice_option, option, wrap_speed_range
 from helisnake.controller.phases import PhaseName
 from helisnake.controller.shape import ShapeTrajectory, min_jerk, shape_trajectory
-from helisnake.controller.squeeze import TORQUE_SHARE, SqueezeLoop
+from helisnake.controller.squeeze import LOOP_MARGIN, TORQUE_SHARE, SqueezeLoop
 from helisnake.controller.thermal import Forecast, ThermalObserver
 from helisnake.errors import HelisnakeError
 from helisnake.link import LinkLost
@@ -75,6 +75,8 @@ LOOP_PHASES = (PhaseName.GRIP, PhaseName.SETTLE, PhaseName.CLIMB, PhaseName.DESC
 GRIP_BAND = 0.1  # the grip is felt and sufficient once ΣN is this close to its target ...
 GRIP_STEADY_S = 0.5  # s ... for this long (two rounds of the servos)
 GRIP_TIMEOUT_S = 15.0  # s the closing grip may take
+LET_GO_S = 1.0  # s a person told the grip holds takes to let go (the twin's hands: 0.5 s)
+SUFFICIENT_S = 1.0  # s of the grip's end over which the felt force must meet the need (4 rounds)
 SHAPE_PHASES = (PhaseName.WRAP, PhaseName.GRIP, PhaseName.RELEASE, PhaseName.UNWRAP)  # goals moving
 FELT_SHARE = 0.1  # of the target: less felt at the planned squeeze is no grip to regulate
 MAX_PITCH_CORRECTION = 0.15  # the most the held coil's pitch may change the wheel speed by
@@ -209,12 +211,16 @@ class Climber:
     def __init__(self, link: ClimbLink, robot: Robot, plan: ClimbPlan, limits: HealthLimits | None = None,
                  observer: Callable[[Cycle], None] | None = None, port_name: str = "PORT",
                  stop: Callable[[], Fault | None] | None = None, grip: GripAnalysis | None = None,
-                 monitor_limits: MonitorLimits | None = None) -> None:
+                 monitor_limits: MonitorLimits | None = None,
+                 let_go: Callable[[str], None] | None = None) -> None:
         """`stop` is asked once per cycle; a Fault it returns ends the run in hold
         (the CLI's signal handlers and failed outputs report through it, so neither
         has to raise at an arbitrary point of a frame write). `grip` is the analysis of
         the plan's squeeze and slope (planner.plan_grip): the monitor takes the coil's
-        weight and the deforming thresholds from it; without it the shape check is off."""
+        weight and the deforming thresholds from it; without it the shape check is off.
+        `let_go` is told (in words) once the grip is felt and sufficient, before the settle:
+        whoever holds the robot on the pole may let go then (the twin's hands, sim/physics);
+        a grip the loop could not bring to its need is never said to be."""
         option("wrap_speed").check(plan.wrap_speed, within=wrap_speed_range(robot.joint_max_speed,
                                                                             robot.joint_units_per_rpm))
         self.link = link
@@ -224,33 +230,14 @@ class Climber:
         self.observer = observer
         self.port_name = port_name
         self.stop = stop
-        self.helix = make_helix(plan.pitch, robot.links, robot.link_length,
-                                pole_diameter=plan.pole_diameter, wheel_offset=robot.wheel_offset)
-        check_coil(self.helix, robot)  # a coil the robot cannot hang on is refused before the port
-        self.velocity = climb_velocity(plan.speed, plan.pitch, self.helix.pole_radius, robot.wheel_radius)
-        kappa = 1.0 / self.helix.radius
-        self.wrap = shape_trajectory(robot, plan.pitch, 0.0, kappa, plan.wrap_speed, what="wrap")
-        self.grip = None
-        if plan.squeeze > 0:
-            # the ends ramped (grip.squeeze_profile): a squeezed end joint levers its neighbour
-            # off the pole, and the climb then winds the leading links up to stall
-            self.grip = shape_trajectory(robot, plan.pitch, kappa, 1.0 / (self.helix.radius - plan.squeeze),
-                                         plan.wrap_speed, what="grip",
-                                         profile=squeeze_profile(robot.links - 1))
-        self.monitor = Monitor(robot, plan.pitch, grip, monitor_limits)
+        self.let_go = let_go
         sensor = robot.height_sensor
         self.height = HeightEstimator(sensor) if sensor is not None else None
-        self.sense = GripSense(robot, self.helix.radius, plan.pitch, plan.compliance_slope)
         self.feel: GripFeel | None = None
-        self.loop = (SqueezeLoop(robot, self.helix.radius, plan.pitch, self.wrap.final,
-                                 squeeze_profile(robot.links - 1), grip, plan.squeeze)
-                     if plan.grip_loop and self.grip is not None and grip is not None else None)
+        self._monitor_limits = monitor_limits
+        self._set_plan(plan, grip)
         self._sent_goal: np.ndarray | None = None  # goal units the last UPDATE carried
         self._loop_live = False  # the squeeze loop sets the goals (from within the grip on)
-        # Gripping, the pole stops the joints short of their goals by what the squeeze
-        # presses: the grip phase settles within that of its goal, not within 1°.
-        self._grip_allowance = (np.zeros(3) if grip is None or plan.squeeze <= 0
-                                else grip.expected_error)
         n_j = self.n_joints = robot.n_joint_servos
         self.n_servos = robot.n_servos
         self.result = ClimbResult()
@@ -276,10 +263,40 @@ class Climber:
         self._next_forecast = 0.0
         self._turn_back: str | None = None  # why the thermal guard wants the robot down
         self._relax: str | None = None  # why it wants the squeeze lowered (once: then None again)
-        self._relaxed = grip is None or plan.squeeze <= 0  # nothing (more) to lower
-        self._analysis = grip
         self._squeeze: float | None = None  # m, the squeeze the joints hold once lowered
         self._noted: set[tuple[FaultKind, int | None]] = set()
+        self._felt_mean = math.nan  # N felt at the grip's end (_grip_sufficient)
+
+    def _set_plan(self, plan: ClimbPlan, grip: GripAnalysis | None) -> None:
+        """Everything the pole's diameter decides: the coil, its wrap and grip, the wheel speed,
+        the monitor's, the estimator's and the squeeze loop's coil (again once the pole is
+        measured by feel: pole_feel.py)."""
+        robot = self.robot
+        self.plan = plan
+        self.helix = make_helix(plan.pitch, robot.links, robot.link_length,
+                                pole_diameter=plan.pole_diameter, wheel_offset=robot.wheel_offset)
+        check_coil(self.helix, robot)  # a coil the robot cannot hang on is refused before the port
+        self.velocity = climb_velocity(plan.speed, plan.pitch, self.helix.pole_radius, robot.wheel_radius)
+        kappa = 1.0 / self.helix.radius
+        self.wrap = shape_trajectory(robot, plan.pitch, 0.0, kappa, plan.wrap_speed, what="wrap")
+        self.grip = None
+        if plan.squeeze > 0:
+            # the ends ramped (grip.squeeze_profile): a squeezed end joint levers its neighbour
+            # off the pole, and the climb then winds the leading links up to stall
+            self.grip = shape_trajectory(robot, plan.pitch, kappa, 1.0 / (self.helix.radius - plan.squeeze),
+                                         plan.wrap_speed, what="grip",
+                                         profile=squeeze_profile(robot.links - 1))
+        self.monitor = Monitor(robot, plan.pitch, grip, self._monitor_limits)
+        self.sense = GripSense(robot, self.helix.radius, plan.pitch, plan.compliance_slope)
+        self.loop = (SqueezeLoop(robot, self.helix.radius, plan.pitch, self.wrap.final,
+                                 squeeze_profile(robot.links - 1), grip, plan.squeeze)
+                     if plan.grip_loop and self.grip is not None and grip is not None else None)
+        # Gripping, the pole stops the joints short of their goals by what the squeeze
+        # presses: the grip phase settles within that of its goal, not within 1°.
+        self._grip_allowance = (np.zeros(3) if grip is None or plan.squeeze <= 0
+                                else grip.expected_error)
+        self._relaxed = grip is None or plan.squeeze <= 0  # nothing (more) to lower
+        self._analysis = grip
 
     # ---------------------------------------------------------------- public
     def run(self, origin: float | None = None) -> ClimbResult:
@@ -323,11 +340,18 @@ class Climber:
         res = self.result
         coil = self.grip.final if self.grip else self.wrap.final
         self._connect_and_check([self.goal, self.wrap.final, coil])
-        self._shape(PhaseName.WRAP, self.wrap)
+        self._wrap()
+        felt = None  # the grip as planned, open loop
         if self.loop is not None:
-            self._grip_closing()
+            felt = self._grip_closing()
         elif self.grip:
             self._shape(PhaseName.GRIP, self.grip)
+        if felt is False and self.let_go is not None:
+            assert self.loop is not None
+            raise _Stop(Fault(FaultKind.GRIP, f"grip: {self._felt_mean:.0f} N felt over its last {SUFFICIENT_S:g} s, "
+                              f"below the {self.loop.target / LOOP_MARGIN:.0f} N that hold the robot: not let go"))
+        if felt is not False and self.let_go is not None:
+            self._hands_off()
         self._settle()
         self._drive(PhaseName.CLIMB, self.velocity.wheel_speed, self.plan.height)
         if self._relax is not None:  # paused, wheels stopped, to lower the squeeze; then on up
@@ -343,6 +367,35 @@ class Climber:
             self._come_down()
         if self.plan.descend:
             self._unwrap()
+
+    def _wrap(self) -> None:
+        """Straight to the planned coil (pole_feel.py's climber closes it by feel instead)."""
+        self._shape(PhaseName.WRAP, self.wrap)
+
+    def _hands_off(self) -> None:
+        """Tell whoever holds the robot that the grip holds it, and give them LET_GO_S to let go
+        (the squeeze loop holding on) before the settle judges the coil standing on its own."""
+        assert self.let_go is not None
+        self.let_go(self._grip_words())
+        t_end = self._now() + LET_GO_S
+        while self._now() < t_end:
+            self._send_drive()
+            self._cycle(1.0 / self.plan.rate)
+
+    def _grip_sufficient(self, felt: list[tuple[float, float]]) -> bool:
+        """The force felt over the grip's last SUFFICIENT_S at least the need, W / (μ · use):
+        the squeeze loop's target less its margin."""
+        assert self.loop is not None
+        last = [n for t, n in felt if t >= felt[-1][0] - SUFFICIENT_S] if felt else []
+        self._felt_mean = float(np.mean(last)) if last else math.nan
+        return bool(self._felt_mean >= self.loop.target / LOOP_MARGIN)
+
+    def _grip_words(self) -> str:
+        """What the grip phase reports: the force felt against the need, or the grip as planned."""
+        if self.loop is not None and self._loop_live and math.isfinite(self._felt_mean):
+            return (f"felt and sufficient, {self._felt_mean:.0f} N pressed where "
+                    f"{self.loop.target / LOOP_MARGIN:.0f} N hold the robot; it may be let go")
+        return "done as planned (open loop, not felt); the robot may be let go"
 
     def _come_down(self) -> None:
         """Come down to where the climb started, then hold: the way out when a servo nears its
@@ -431,8 +484,9 @@ class Climber:
         if fault is not None:
             raise _Stop(fault)
 
-    def _shape(self, name: PhaseName, traj: ShapeTrajectory) -> None:
-        """Stream the trajectory, then wait for the joints to settle on its end."""
+    def _shape(self, name: PhaseName, traj: ShapeTrajectory, until: Callable[[], bool] | None = None) -> bool:
+        """Stream the trajectory, then wait for the joints to settle on its end; `until`, asked
+        every cycle, ends it early where it stands (True: ended so)."""
         self._enter(name)
         period = 1.0 / self.plan.shape_rate
         t0 = self._now()
@@ -444,8 +498,10 @@ class Climber:
             self.goal = traj.at(now - t0)
             self.link.update(self.goal, 0.0)
             self._cycle(period)
+            if until is not None and until():
+                return True
             if now >= end and self._settled(self._grip_allowance if traj is self.grip else 0.0):
-                return
+                return False
             if now > deadline:
                 worst = np.nanmax(np.abs(self._present() - self.goal))
                 raise _Stop(Fault(FaultKind.SERVO_ERROR, f"{name}: joints did not reach the coil within "
@@ -570,13 +626,15 @@ class Climber:
             return goal
         return min(max(held, goal / (1 + MAX_PITCH_CORRECTION)), goal * (1 + MAX_PITCH_CORRECTION))
 
-    def _grip_closing(self) -> None:
+    def _grip_closing(self) -> bool | None:
         """The grip, closed by feel: the planned squeeze's trajectory is followed until a joint
         reaches its torque share (judged once every servo has been read since the grip began),
         or it ends with the joints standing and a force felt; then the squeeze loop takes over
         from the squeeze reached, until the felt force has stood within GRIP_BAND of its
         target (or the joints at their torque share) for GRIP_STEADY_S: the grip is felt
-        and sufficient. A grip that is not there by GRIP_TIMEOUT_S is the settle's to judge."""
+        and sufficient, or not there by GRIP_TIMEOUT_S (the settle's to judge). True when the felt
+        force is then at least the need (_grip_sufficient), False when not; None when nothing was
+        felt at all (the planned squeeze stands, open loop)."""
         self._enter(PhaseName.GRIP)
         loop, traj = self.loop, self.grip
         assert loop is not None and traj is not None
@@ -585,6 +643,7 @@ class Climber:
         t0 = self._now()
         cycles = 0
         steady_since: float | None = None
+        felt: list[tuple[float, float]] = []  # (t, ΣN) while the loop runs, for _grip_sufficient
         while True:
             now = self._now()
             if not self._loop_live:
@@ -601,7 +660,7 @@ class Climber:
                     # nothing felt (servos that report no load, or a pole the coil does not reach):
                     # the planned squeeze stands, open loop, and the settle judges the grip
                     self.loop = None
-                    return
+                    return None
                 elif now - t0 > traj.duration + self.plan.settle_timeout:
                     worst = np.nanmax(np.abs(self._present() - self.goal))
                     raise _Stop(Fault(FaultKind.SERVO_ERROR, f"grip: joints did not reach the coil within "
@@ -611,6 +670,8 @@ class Climber:
             self.link.update(self.goal, 0.0)
             self._cycle(period)
             cycles += 1
+            if self._loop_live and self.feel is not None:
+                felt.append((now, self.feel.normal_force))
             if self._loop_live:
                 st = loop.state
                 done = st.limited or abs(st.normal - st.target) <= GRIP_BAND * st.target
@@ -618,7 +679,7 @@ class Climber:
             if steady_since is not None and now - steady_since >= GRIP_STEADY_S or now - t0 > GRIP_TIMEOUT_S:
                 self._loop_live = True
                 self._sent_goal = goal_positions(self.robot, self.goal)
-                return
+                return self._grip_sufficient(felt)
 
     def _send_drive(self) -> None:
         """This cycle's wheel command; with the joints' goals too (UPDATE) when the squeeze loop

@@ -45,6 +45,10 @@ class FaultKind(StrEnum):
     OUTPUT = ("output", "climber", "an output (log, capture, summary, recording, stdout) can no "
               "longer be written")
     ERROR = ("error", "climber", "any other error during the run")
+    GRIP = ("grip", "climber", "the grip phase did not feel the force that holds the robot: whoever "
+            "holds it is not told to let go")
+    POLE = ("pole", "pole_feel", "the pole the wrap felt is refused before the wheels turn: no contact "
+            "(too thin), too thick, or further off `--pole-diameter` than the squeeze loop follows")
     NO_PROGRESS = ("no_progress", "monitor", "odometry below half the commanded speed over 2 s, or "
                    "a drive past its deadline")
     WHEEL_SIGN = ("wheel_sign", "monitor", "a wheel whose load points down its link: a wrong sign "

@@ -82,7 +82,7 @@ class Option:
     name: str
     owner: str
     unit: Unit
-    default: float | None  # in the CLI's unit; None: the CLI requires it
+    default: float | None  # in the CLI's unit; None: the CLI requires it (unless `optional`)
     range: Range  # SI
     help: str
     metavar: str
@@ -90,6 +90,7 @@ class Option:
     default_doc: str = ""  # the default in words, where the CLI works it out (else the number)
     robot_range: bool = False  # the robot narrows the range: checked once the robot is known
     type: type = float
+    optional: bool = False  # with no default, the CLI may leave it out: `default_doc` says what then
 
     @property
     def flag(self) -> str:
@@ -114,6 +115,10 @@ class Option:
     @property
     def default_text(self) -> str:
         return self.default_doc or ("required" if self.default is None else _num(self.default))
+
+    @property
+    def required(self) -> bool:
+        return self.default is None and not self.optional
 
     def cli_help(self, text: str | None = None, default: str | None = None) -> str:
         """--help's line: `text` and `default` where one command says them otherwise."""
@@ -144,7 +149,9 @@ def _num(v: float) -> str:
 
 
 OPTIONS: tuple[Option, ...] = (
-    Option("pole_diameter", "ClimbPlan", METRE, 0.145, Range(0.0), "pole diameter", "M"),
+    Option("pole_diameter", "ClimbPlan", METRE, None, Range(0.0),
+           "pole diameter: the wrap measures it by feel, and refuses one this far off (controller/pole_feel.py)",
+           "M", optional=True, default_doc="measured by feel: the wrap closes until the joints feel the pole"),
     Option("pitch", "ClimbPlan", DEGREE, 15.0, Range(0.0, math.radians(90.0), high_open=True),
            "helix pitch angle, each link's elevation above the horizontal", "DEG"),
     Option("speed", "ClimbPlan", M_PER_MIN, 1.0, Range(0.0), "climb speed", "M_PER_MIN",

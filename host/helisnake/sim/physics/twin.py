@@ -25,6 +25,12 @@ waits for the grip to be done: a closed-loop grip (controller/squeeze.py) tighte
 its goals by a position unit every 0.2–1 s, so goals still for half a second are not
 yet a finished grip; still for WEIGHT_STEADY_S they are (the grip felt and sufficient,
 or a grip that will not get there: its coil is let go too, and slides).
+Told (`await_word`, as `helisnake climb` does), the hands do what a person told by the
+climb does: they carry the weight until the grip phase reports the grip felt and
+sufficient (`let_go`), whatever the goals do or the contacts press, and they put a coil on
+the pole only when it touches it or on the word (a closing by feel pauses: still goals are no
+sign); never told, they never let go (a refused pole, a grip that did not reach its need:
+the robot stays held).
 """
 
 from __future__ import annotations
@@ -57,6 +63,10 @@ GRAVITY_RAMP_S = 0.5  # s over which gravity is ramped in
 RELEASE_CHECK_S = 0.02  # s between looks at the held shape (a person is slower than that)
 HOLD_FACTOR = 1.5  # the hands let the weight go once friction could carry this many times it
 WEIGHT_STEADY_S = 1.2  # s of unchanged goals after which the hands let the weight go anyway
+# Told to wait for the word, the hands also steady the coil, as a person's do: a damper on the
+# base link's free motion (N·s/m, N·m·s/rad) until let go. Without it a coil in no gravity floats
+# and a stiff squeeze (slope 4) rings on the pole at 23–75 N, where with the hands it settles.
+HANDS_DAMPING = (300.0, 30.0)
 # helisnake's frames have the pole along y; the twin's world has it along z (up)
 TO_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
@@ -182,6 +192,8 @@ class Twin:
         self.t = 0.0  # s, the bus time reached
         self.released_at: float | None = None
         self._ramp_from: float | None = None  # when gravity started to come in
+        self._on_word = False  # the hands wait to be told (await_word) ...
+        self._told = False  # ... and have been (let_go)
         self._t_phys = 0.0
         self._goals_seen: tuple | bytes | None = None
         self._goals_since = 0.0
@@ -210,7 +222,11 @@ class Twin:
             return
         self._read_registers()
         d, m, ts = self.data, self.model, self.timestep
-        if self._ramp_from is None:
+        if self._ramp_from is None and self._on_word:
+            if self._told:
+                self._ramp_from = self.t
+                self.model.dof_damping[0:6] = 0.0  # the hands are off
+        elif self._ramp_from is None:
             goals = self._drive.goal.tobytes()
             if goals != self._goals_seen:
                 self._goals_seen, self._goals_since = goals, self.t
@@ -347,6 +363,9 @@ class Twin:
         return self.wiring.angles(np.array([s.position for s in self.joint_servos])).reshape(-1, 3)
 
     def _maybe_release(self) -> None:
+        self._look(place_anyway=False)
+
+    def _look(self, place_anyway: bool) -> None:
         goals = tuple(s.get(GOAL_POSITION) for s in self.joint_servos)
         if goals != self._goals_seen:
             self._goals_seen, self._goals_since = goals, self.t
@@ -357,8 +376,24 @@ class Twin:
             return
         c = placed.contacts(r.wheel_offset)
         gap = float(np.min(np.hypot(c[:, 0], c[:, 2]))) - self.pole.radius_at(PLACE_HEIGHT)
-        if gap <= 0.0 or self.t - self._goals_since >= RELEASE_STEADY_S:
+        # waiting for the word, a person holds a loose coil where it is (a closing by feel pauses)
+        still = not self._on_word and self.t - self._goals_since >= RELEASE_STEADY_S
+        if gap <= 0.0 or place_anyway or still:
             self.release(placed, q)
+
+    def await_word(self) -> None:
+        """From now on the hands carry the weight, and steady the coil, until `let_go`, not by
+        their own rules."""
+        self._on_word = True
+        self.model.dof_damping[0:3] = HANDS_DAMPING[0]
+        self.model.dof_damping[3:6] = HANDS_DAMPING[1]
+
+    def let_go(self) -> None:
+        """The grip is reported felt and sufficient: the hands take their support away (a coil
+        not on the pole yet is put on it first, and falls if it does not hold)."""
+        self._told = True
+        if self.released_at is None:
+            self._look(place_anyway=True)
 
     def release(self, placed, q: np.ndarray) -> None:
         """Put the coil `placed` (helisnake frames, pole along y) on the pole and let go."""
