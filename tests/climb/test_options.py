@@ -58,8 +58,10 @@ def test_every_option_is_an_argument_with_the_tables_default_and_help(command):
     p, args = parse(command, "--height", "1")
     for o in OPTIONS:
         got = getattr(args, o.name)
-        if o.default is None:
+        if o.required:
             assert got == 1.0  # required: the value given
+        elif o.optional:
+            assert got is None  # left out: measured (the pole by feel, controller/pole_feel.py)
         elif o.name == "squeeze":
             assert got is None  # the grip analysis' recommendation, climb and descend alike
         else:

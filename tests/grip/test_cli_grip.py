@@ -21,5 +21,5 @@ def test_descend_grips_as_the_climb_did(pole):
 
 
 def test_a_descent_given_its_squeeze_keeps_it():
-    down = job("descend", "--height", "0.3", "--squeeze", "0.002", "--compliance-slope", "4")
+    down = job("descend", "--height", "0.3", "--pole-diameter", "0.145", "--squeeze", "0.002", "--compliance-slope", "4")
     assert (down.plan.squeeze, down.plan.compliance_slope) == (0.002, 4)

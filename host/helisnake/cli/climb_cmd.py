@@ -407,9 +407,6 @@ def _plan(args: argparse.Namespace, refuse: bool = True) -> _Job:
     _check_args(args)
     robot = load_robot(args.robot) if args.robot is not None else default_robot()
     given, squeeze = args.pole_diameter, args.squeeze
-    if given is None and args.mode == "descend":
-        raise ConfigError("descend: --pole-diameter is needed (the pole a climb measured: its summary's "
-                          "pole.measured_m)")
     if given is None:
         try:
             thinnest, thickest = pole_range(robot, math.radians(args.pitch))
@@ -544,7 +541,7 @@ def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResu
     """Run the climber; an exit status instead when a second signal broke the run."""
     from helisnake.controller.climber import CheckFailed, Cycle
     from helisnake.controller.descend import Descender
-    from helisnake.controller.pole_feel import PoleFeelingClimber
+    from helisnake.controller.pole_feel import PoleFeelingClimber, PoleFeelingDescender
 
     recorder = job.recorder
     assert recorder is not None
@@ -562,10 +559,14 @@ def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResu
         if hands is not None:
             hands.let_go()
 
-    if hands is not None:
+    if hands is not None and args.mode == "climb":
         hands.await_word()
     common = dict(stop=stopper, grip=job.grip.analysis if job.grip is not None else None)
-    if args.mode == "descend":
+    if args.mode == "descend" and job.given is None:
+        # from the coil a climb left, the pole it is pressed round measured
+        climber = PoleFeelingDescender(link, job.robot, job.plan, job.limits, observe, args.port,
+                                       replan=job.replan, **common)
+    elif args.mode == "descend":
         climber = Descender(link, job.robot, job.plan, job.limits, observe, args.port, **common)
     else:
         # the wrap closes until it feels the pole, and the climb is planned on the pole it measured

@@ -28,6 +28,7 @@ class Descender(Climber):
     def _sequence(self) -> None:
         coil = self.grip.final if self.grip else self.wrap.final
         self._connect_and_check([coil, self.wrap.final, np.zeros_like(coil)])
+        coil = self.grip.final if self.grip else self.wrap.final  # the pole may be measured by now (pole_feel.py)
         present = self._present()
         off = np.abs(present - coil)
         if not np.all(off <= self.coil_tolerance):

@@ -150,7 +150,7 @@ def _num(v: float) -> str:
 
 OPTIONS: tuple[Option, ...] = (
     Option("pole_diameter", "ClimbPlan", METRE, None, Range(0.0),
-           "pole diameter: the wrap measures it by feel, and refuses one this far off (controller/pole_feel.py)",
+           "pole diameter, checked against the pole the wrap measures by feel (controller/pole_feel.py)",
            "M", optional=True, default_doc="measured by feel: the wrap closes until the joints feel the pole"),
     Option("pitch", "ClimbPlan", DEGREE, 15.0, Range(0.0, math.radians(90.0), high_open=True),
            "helix pitch angle, each link's elevation above the horizontal", "DEG"),

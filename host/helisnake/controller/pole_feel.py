@@ -22,6 +22,10 @@ offset). Then:
   checks and the grip analysis, as before any motion) and the grip starts from its coil.
 
 Every refusal is a POLE fault before the wheels turn: hold, torque on, joints holding.
+
+A descent without a diameter (PoleFeelingDescender) starts where a climb left the robot,
+pressed round its pole: the check phase's readings are fitted, and the descent is planned
+on that pole.
 """
 
 from __future__ import annotations
@@ -32,7 +36,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from helisnake.controller.climber import Climber, ClimbPlan, _Stop
+from helisnake.controller.climber import CheckFailed, Climber, ClimbPlan, _Stop
+from helisnake.controller.descend import Descender
 from helisnake.controller.health import Fault, FaultKind
 from helisnake.controller.phases import PhaseName
 from helisnake.controller.shape import ShapeTrajectory, helix_joint_angles, shape_trajectory
@@ -208,3 +213,29 @@ class PoleFeelingClimber(Climber):
             if off[i] < best:
                 best, kappa = float(off[i]), k0 + float(traj.s_grid[i]) * (k1 - k0)
         return kappa
+
+
+class PoleFeelingDescender(Descender):
+    """A Descender that measures the pole it is coiled round (with no diameter given): after
+    the check, the joints' readings are fitted, and `replan(d)` plans the descent on it; a
+    coil that is round no pole the robot can hold is refused as the check."""
+
+    def __init__(self, *args, replan: Replan, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.replan = replan
+        self.measured = math.nan
+
+    def _connect_and_check(self, goals: list[np.ndarray]) -> None:
+        super()._connect_and_check(goals)
+        present = self._present()
+        try:
+            radius, _ = grip_feel.held_coil(self.robot, present, self.helix.radius, self.plan.pitch)
+            self.measured = d = grip_feel.pole_diameter(self.robot, radius)
+            plan_, grip = self.replan(d)
+        except HelisnakeError as e:
+            raise CheckFailed(f"check failed: the joints hold no coil round a pole this robot can descend: {e}") from None
+        self._set_plan(plan_, grip)
+        if plan_.compliance_slope is not None:
+            problems = self._set_compliance(plan_.compliance_slope)
+            if problems:
+                raise CheckFailed("check failed:\n  " + "\n  ".join(problems))

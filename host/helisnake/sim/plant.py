@@ -156,6 +156,7 @@ class Plant:
         self._spread = 0.0
         self._gap = math.inf
         self._on_pole = False
+        self._press = 0.0
         self._rise = 0.0
         self._last = (0.0, 0.0, 0.0, 0.0)  # ω_z, v_z, slip, slip ratio
         self._screw_key: bytes | None = None  # wheel speeds the screw was fitted for
@@ -177,6 +178,7 @@ class Plant:
         self._placed = place_on_pole(fk, self.robot.wheel_offset)
         if self._placed is None:
             self._spread, self._gap, self._rise, self._on_pole = 0.0, math.inf, 0.0, False
+            self._press = 0.0
             return
         self._contacts = self._placed.contacts(self.robot.wheel_offset)
         self._rolling = self._placed.rotations[:, :, 0]
@@ -185,7 +187,12 @@ class Plant:
         radii = np.hypot(self._contacts[:, 0], self._contacts[:, 2])
         self._gap = float(np.max(np.abs(radii - self.pole_radius)))
         self._on_pole = float(np.min(radii)) - self.pole_radius <= CONTACT_TOLERANCE
+        self._press = max(0.0, self.pole_radius - float(np.mean(radii)))
 
+    @property
+    def press(self) -> float:
+        """m the coil's wheels reach inside the pole's surface, on the mean (0: not pressing)."""
+        return self._press
     @property
     def rise_sine(self) -> float:
         """Mean sine of the links' elevation: sin φ on a helix, 0 when straight."""

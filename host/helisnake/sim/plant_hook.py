@@ -5,7 +5,11 @@ the joint servos' present angles and the wheel servos' present speeds there,
 maps them into joint and wheel space with the robot's own offsets and signs (the
 same calibration the host uses), and steps the plant. It also sets each
 servo's `external_load` so that Present Load, and the controller's overload
-check, see the coil's weight (see `_loads`).
+check, see the coil's weight (see `_loads`), and the joints' so that a coil closed
+past the pole's surface is felt (the wrap's feel, controller/pole_feel.py): each joint
+pushes back along the coil's radial mode a, τ = −K a δ for a press δ, K the servos' own
+compliance (stall over its slope's span), so ΣN = K |a|² δ as model/grip.py's C says.
+The kinematic servos stand on their goals, not on the pole, so only Present Load shows it.
 
 Works for any board that exposes a VirtualBus (`sim://` in-process and the
 simavr board); the URL handlers install it for the world they describe
@@ -18,10 +22,11 @@ import math
 from dataclasses import dataclass, field
 import numpy as np
 
-from helisnake.servo.dxl import STALL_TORQUE_NM
+from helisnake.model.grip_feel import radial_mode
+from helisnake.servo.dxl import DEFAULT_SLOPE, STALL_TORQUE_NM
 from helisnake.sim.plant import G, Plant, PlantState
 from helisnake.model.robot import Robot
-from helisnake.servo.mapping import joint_angles_from_positions
+from helisnake.servo.mapping import UNITS_PER_RAD, joint_angles_from_positions
 from helisnake.sim.bus import VirtualBus
 
 
@@ -56,6 +61,8 @@ class PlantHook:
         self._signs = [float(x) for x in robot.wheel_signs]
         self._wheel_load = _wheel_load_fraction(robot)
         self._drag = robot.wheel_holding_friction / STALL_TORQUE_NM  # fraction of stall
+        self._pressing = False
+        self._stiffness = robot.joint_stall_torque / (DEFAULT_SLOPE / UNITS_PER_RAD)  # N·m/rad
 
     def __call__(self, dt: float) -> None:
         robot = self.plant.robot
@@ -64,6 +71,7 @@ class PlantHook:
             self._positions = positions
             self.plant.set_joint_angles(
                 joint_angles_from_positions(robot, np.reshape(positions, (-1, 3))))
+            self._press_joints()
         speeds = [s.speed for s in self._wheels]
         if speeds != self._speeds:        # and the wheels mostly keep their speed
             self._speeds = speeds
@@ -93,6 +101,23 @@ class PlantHook:
     @property
     def state(self) -> PlantState:
         return self.plant.state()
+
+    def _press_joints(self) -> None:
+        """Each joint's Present Load from the coil's press on the pole (see the module)."""
+        press = self.plant.press
+        if press <= 0.0 and not self._pressing:
+            return
+        self._pressing = press > 0.0
+        robot = self.plant.robot
+        if press > 0.0:
+            pitch = math.asin(min(max(self.plant.rise_sine, 1e-3), 0.999))
+            mode = radial_mode(robot, self.plant.pole_radius + robot.wheel_offset, pitch)
+            tau = np.tile(-self._stiffness * mode * press, (robot.links - 1, 1))
+            load = np.clip(robot.joint_signs * tau / robot.joint_stall_torque, -1.0, 1.0).ravel()
+        else:
+            load = np.zeros(len(self._joints))
+        for s, f in zip(self._joints, load.tolist(), strict=True):
+            s.external_load = f
 
 
 def _wheel_load_fraction(robot: Robot) -> float:
