@@ -60,6 +60,8 @@ FEEL_SPEED = math.radians(3.0)  # rad/s at the joints while the pole may be touc
 CONTACT_SHARE = 0.15  # ΣN felt, of the robot's weight, that is contact (moving joints read ±1 N without)
 CONTACT_READINGS = 2  # cycles in a row it must be felt (a single reading is not a pole)
 STAND_S = 0.1  # s after a whole round of the servos with the goals still, before the fit
+REFITS = 4  # fits of the coil after the first, at most
+REFIT_TOLERANCE = 0.2e-3  # m: two fits this close are the pole
 POLE_GRID = np.arange(0.02, 1.0, 0.0025)  # m, the diameters the robot's range is sought on
 
 
@@ -152,15 +154,20 @@ class PoleFeelingClimber(Climber):
                                               f"than this robot can close on (or it is not in the coil)"))
         contact_goal = self.goal.copy()
         self._stand()
-        first = self._fit(contact_goal)
-        if self.thinnest <= first <= self.thickest:
-            # The goals that felt the pole overshoot it (the feel lags by up to a round of the
-            # servos) and press the coil unevenly: the fit read 1–2 mm thin. Standing on the
-            # first fit's coil the joints only touch it, and the second fit reads the pole.
-            self._move_to(curvature(self.robot, first))
+        d = self._fit(contact_goal)
+        # The goals that felt the pole overshoot it (the feel lags by up to a round of the
+        # servos) and press the coil into it: the fit read 1–2 mm thin. Standing on the last
+        # fit's coil the joints press less, and the next fit reads nearer the pole (on the twin
+        # −1.3 %, −0.8 %, −0.5 %): until two fits agree within REFIT_TOLERANCE.
+        for _ in range(REFITS):
+            if not self.thinnest <= d <= self.thickest:
+                break
+            self._move_to(curvature(self.robot, d))
             self._stand()
-            first = self._fit(self.goal)
-        self.measured = d = first
+            d, last = self._fit(self.goal), d
+            if abs(d - last) < REFIT_TOLERANCE:
+                break
+        self.measured = d
         why = judge(d, self.given, self.thinnest, self.thickest)
         if why is None:
             try:

@@ -1,0 +1,158 @@
+"""The pole measured by feel, on the twin (sim://?plant=physics): `helisnake climb` as a user
+types it, the world's pole a world option the controller is never told. The reference is
+always the world's diameter (the URL's), never the controller's estimate.
+
+- left out, the pole is measured within 1.5 % and the climb goes on, said before the wheels turn;
+- given 10 % high or low, the climb still climbs (plant speed, plant slide);
+- given 25 % high, it is refused in one line naming the measured value, the wheels never turned;
+- too thin or too thick for the robot: refused in one line, the joints holding, torque on;
+- the twin's hands let the weight go only once the grip phase said the grip holds.
+"""
+import json
+import math
+from contextlib import ExitStack
+
+import numpy as np
+import pytest
+
+from helisnake.cli import build_parser, climb_cmd
+from helisnake.controller.climber import LET_GO_S
+from helisnake.sim.physics.mjcf import GRAVITY
+from helisnake.servo.dxl import TORQUE_ENABLE
+
+HEIGHT = 0.04  # m
+WORLD = "sim://?plant=physics&battery=20&pole_diameter={}"  # a 20 A·h pack barely sags (test_twin_grip)
+
+
+class _Watch:
+    """Every cycle: time, phase, the plant's height, its gravity, the wheel command."""
+
+    def __init__(self, twin):
+        self.twin, self.rows = twin, []
+
+    def __call__(self, c):
+        st = self.twin.state
+        self.rows.append((c.t, str(c.phase), st.height if st.released else math.nan,
+                          float(self.twin.model.opt.gravity[2]), c.wheel_cmd,
+                          c.grip.carried_mass if c.grip is not None else math.nan))
+
+    def close(self, summary):
+        pass
+
+
+def climb(capsys, tmp_path, pole, *extra):
+    """Run the climb command's own steps on a world whose pole is `pole` m; what it said and the
+    twin saw. Cached per arguments: each run is a whole climb."""
+    key = (pole, extra)
+    if key in _RUNS:
+        return _RUNS[key]
+    summary = tmp_path / "summary.json"
+    args = build_parser().parse_args(["climb", "--port", WORLD.format(pole), "--height", str(HEIGHT),
+                                      "--summary-json", str(summary), *extra])
+    job = climb_cmd._plan(args)  # noqa: SLF001 - the command's steps, to watch the twin beside them
+    with ExitStack() as stack:
+        climb_cmd._open_outputs(args, stack, job)  # noqa: SLF001
+        link = climb_cmd._open_link(args, stack, job)  # noqa: SLF001
+        twin = job.hook
+        watch = _Watch(twin)
+        job.ros.append(watch)
+        result = climb_cmd._climb(args, link, job)  # noqa: SLF001
+        rc = climb_cmd._summarise(args, job, result)  # noqa: SLF001
+        torque_on = [s.get(TORQUE_ENABLE) for s in twin.joint_servos + twin.wheel_servos]
+    out = capsys.readouterr()
+    run = {"rc": rc, "out": out.out, "err": out.err, "summary": json.loads(summary.read_text()),
+           "rows": watch.rows, "speed": job.recorder.measured_speed, "result": result,
+           "torque_on": torque_on, "mass": twin.mass}
+    _RUNS[key] = run
+    return run
+
+
+_RUNS: dict = {}
+
+
+def plant_slide(run):
+    """m, the most the plant came down from its highest point once on the pole."""
+    peak, slide = -math.inf, 0.0
+    for r in run["rows"]:
+        if math.isfinite(r[2]):
+            peak = max(peak, r[2])
+            slide = max(slide, peak - r[2])
+    return slide
+
+
+def wheels_turned(run):
+    return any(r[4] != 0.0 for r in run["rows"])
+
+
+@pytest.mark.parametrize("pole", [0.145, 0.17])
+def test_left_out_the_pole_is_measured_and_climbed(capsys, tmp_path, pole):
+    run = climb(capsys, tmp_path, pole)
+    assert run["rc"] == 0, run["err"]
+    measured = run["summary"]["pole"]["measured_m"]
+    assert measured == pytest.approx(pole, rel=0.015)  # the world's pole (plant), not an estimate
+    assert run["summary"]["pole"]["given_m"] is None
+    # said before the wheels turn: the line precedes the first display row of the climb
+    out = run["out"]
+    said = out.index(f"pole measured: {measured:.4f} m")
+    assert said < out.index(" climb ")
+    assert plant_slide(run) <= 0.01
+    assert run["speed"] * 60 == pytest.approx(1.0, rel=0.12)  # plant
+
+
+@pytest.mark.parametrize("given", [0.145 * 1.1, 0.145 * 0.9])
+def test_a_diameter_10_percent_off_still_climbs(capsys, tmp_path, given):
+    run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{given:.4f}")
+    assert run["rc"] == 0, run["err"]
+    assert run["summary"]["pole"]["measured_m"] == pytest.approx(0.145, rel=0.015)
+    assert run["summary"]["climbed_m"] == pytest.approx(HEIGHT, abs=0.005)
+    assert plant_slide(run) <= 0.01  # plant
+    assert run["speed"] * 60 == pytest.approx(1.0, rel=0.12)  # plant
+
+
+def test_a_diameter_25_percent_off_is_refused_naming_the_measured_one(capsys, tmp_path):
+    run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{0.145 * 1.25:.4f}")
+    assert run["rc"] == 1
+    err = run["err"].strip().splitlines()
+    assert len(err) == 1 and "--pole-diameter says 0.1812 m" in err[0] and "left in hold" in err[0]
+    measured = float(err[0].split("pole measured: ")[1].split(" m")[0])
+    assert measured == pytest.approx(0.145, rel=0.015)  # the value named is the world's pole
+    assert run["summary"]["faults"][0]["kind"] == "pole"
+    assert not wheels_turned(run)
+    assert all(run["torque_on"])  # the joints hold: torque never switched off
+
+
+@pytest.mark.parametrize("pole, words", [(0.06, "no contact down to 0.075 m"),
+                                         (0.30, "thicker than the 0.27 m this robot can coil")])
+def test_a_pole_the_robot_cannot_hold_is_refused_before_the_wheels_turn(capsys, tmp_path, pole, words):
+    run = climb(capsys, tmp_path, pole)
+    assert run["rc"] == 1
+    err = run["err"].strip().splitlines()
+    assert len(err) == 1 and words in err[0] and "left in hold" in err[0], err
+    assert run["result"].in_hold and not wheels_turned(run)
+    assert all(run["torque_on"])
+    # the hands were never told to let go: the robot hangs in them, it did not fall
+    assert all(r[3] == 0.0 for r in run["rows"])
+
+
+def test_the_hands_let_go_once_the_grip_is_felt_and_sufficient(capsys, tmp_path):
+    """Not at first contact: through the wrap (which touches the pole) and the grip the twin's
+    gravity stays off, and it is on (ramped in) once the settle begins to judge."""
+    run = climb(capsys, tmp_path, 0.145)
+    assert run["rc"] == 0, run["err"]
+    assert "grip: felt and sufficient" in run["out"]
+    rows = run["rows"]
+    touched = [r for r in rows if r[1] == "wrap" and math.isfinite(r[2])]
+    assert touched  # the wrap touched the pole (the twin placed the coil on it) ...
+    # the grip's last LET_GO_S is the pause after the word, in which the hands let go
+    told = max(r[0] for r in rows if r[1] == "grip") - LET_GO_S
+    assert all(r[3] == 0.0 for r in rows if r[1] in ("wrap", "grip") and r[0] < told - 0.05)
+    settle = [r for r in rows if r[1] == "settle"]
+    assert settle and settle[0][3] == pytest.approx(-GRAVITY)  # ... the weight on by the settle
+
+
+def test_standing_the_wheels_carry_the_robots_weight(capsys, tmp_path):
+    """The weight share from the wheel loads standing still (logged as grip_mass_kg), against
+    the twin's own mass."""
+    run = climb(capsys, tmp_path, 0.145)
+    carried = [r[5] for r in run["rows"] if r[1] == "settle" and math.isfinite(r[5])]
+    assert np.median(carried[len(carried) // 2:]) == pytest.approx(run["mass"], rel=0.2)
