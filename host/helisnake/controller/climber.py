@@ -486,8 +486,10 @@ class Climber:
 
     def _shape(self, name: PhaseName, traj: ShapeTrajectory, until: Callable[[], bool] | None = None) -> bool:
         """Stream the trajectory, then wait for the joints to settle on its end; `until`, asked
-        every cycle, ends it early where it stands (True: ended so)."""
-        self._enter(name)
+        every cycle, ends it early where it stands (True: ended so). A shape after one of its own
+        name goes on in its phase (the wrap by feel is several)."""
+        if self._phase != name:
+            self._enter(name)
         period = 1.0 / self.plan.shape_rate
         t0 = self._now()
         end = t0 + traj.duration

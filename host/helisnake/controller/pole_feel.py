@@ -56,7 +56,7 @@ FEEL_ERROR = 0.03  # the felt diameter's own error, at most (tests/pole: 1 % on 
 # is refused beyond REACH + FEEL_ERROR off it
 WIDE_MARGIN = 0.15  # the fast part stops this much wider than the widest pole the robot can coil ...
 GIVEN_MARGIN = 0.5  # ... or than the given diameter: a pole given a third too thin is met slowly too
-FEEL_SPEED = math.radians(3.0)  # rad/s at the joints while the pole may be touched
+FEEL_SPEED = math.radians(2.0)  # rad/s at the joints while the pole may be touched
 CONTACT_SHARE = 0.15  # ΣN felt, of the robot's weight, that is contact (moving joints read ±1 N without)
 CONTACT_READINGS = 2  # cycles in a row it must be felt (a single reading is not a pole)
 STAND_S = 0.1  # s after a whole round of the servos with the goals still, before the fit
@@ -139,6 +139,9 @@ class PoleFeelingClimber(Climber):
         super()._connect_and_check(goals + [self.closing.final])
 
     def _touching(self) -> bool:
+        # while feeling, only the joints are read (a round of 18, not 25: the feel lags less)
+        if self._next_read >= self.n_joints:
+            self._next_read = 0
         f = self.feel
         if f is None:
             return False
