@@ -62,6 +62,7 @@ class PlantHook:
         self._wheel_load = _wheel_load_fraction(robot)
         self._drag = robot.wheel_holding_friction / STALL_TORQUE_NM  # fraction of stall
         self._pressing = False
+        self._modes: dict[float, np.ndarray] = {}  # radial mode by pitch
         self._stiffness = robot.joint_stall_torque / (DEFAULT_SLOPE / UNITS_PER_RAD)  # N·m/rad
 
     def __call__(self, dt: float) -> None:
@@ -111,7 +112,10 @@ class PlantHook:
         robot = self.plant.robot
         if press > 0.0:
             pitch = math.asin(min(max(self.plant.rise_sine, 1e-3), 0.999))
-            mode = radial_mode(robot, self.plant.pole_radius + robot.wheel_offset, pitch)
+            key = round(pitch, 3)  # the mode hardly changes within 0.06° of pitch
+            if key not in self._modes:
+                self._modes[key] = radial_mode(robot, self.plant.pole_radius + robot.wheel_offset, key)
+            mode = self._modes[key]
             tau = np.tile(-self._stiffness * mode * press, (robot.links - 1, 1))
             load = np.clip(robot.joint_signs * tau / robot.joint_stall_torque, -1.0, 1.0).ravel()
         else:
