@@ -112,7 +112,7 @@ def fill_mid_climb(monkeypatch, option: str) -> None:
 
 
 def climb_argv(tmp_path: Path, *extra: str) -> list[str]:
-    return ["climb", "--port", "sim://", "--height", "0.3", "--summary-json",
+    return ["climb", "--port", "sim://", "--pole-diameter", "0.145", "--height", "0.3", "--summary-json",
             str(tmp_path / "s.json"), *extra]
 
 

@@ -121,7 +121,7 @@ GIVEN = [0.145 * 1.1, 0.145 * 0.9]
 
 @pytest.mark.parametrize("given", GIVEN)
 def test_a_diameter_10_percent_off_is_measured_and_not_refused(capsys, tmp_path, given):
-    run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{given:.4f}")
+    run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{given:.4f}", "--given-pole", "feel")
     assert not any(f["kind"] in ("pole", "grip") for f in run["summary"]["faults"]), run["err"]
     assert run["summary"]["pole"]["measured_m"] == pytest.approx(0.145, rel=0.015), (run["err"], run["out"][-2000:])
     assert run["summary"]["pole"]["given_m"] == pytest.approx(given, abs=1e-4)
@@ -130,7 +130,7 @@ def test_a_diameter_10_percent_off_is_measured_and_not_refused(capsys, tmp_path,
 @SLIDES
 @pytest.mark.parametrize("given", GIVEN)
 def test_a_diameter_10_percent_off_still_climbs(capsys, tmp_path, given):
-    run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{given:.4f}")
+    run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{given:.4f}", "--given-pole", "feel")
     assert run["rc"] == 0, run["err"]
     assert run["summary"]["climbed_m"] == pytest.approx(HEIGHT, abs=0.005)
     assert plant_slide(run) <= 0.01  # plant
@@ -138,7 +138,7 @@ def test_a_diameter_10_percent_off_still_climbs(capsys, tmp_path, given):
 
 
 def test_a_diameter_25_percent_off_is_refused_naming_the_measured_one(capsys, tmp_path):
-    run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{0.145 * 1.25:.4f}")
+    run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{0.145 * 1.25:.4f}", "--given-pole", "feel")
     assert run["rc"] == 1
     err = run["err"].strip().splitlines()
     assert len(err) == 1 and "--pole-diameter says 0.1812 m" in err[0] and "left in hold" in err[0]

@@ -539,7 +539,7 @@ def _open_link(args: argparse.Namespace, stack: ExitStack, job: _Job) -> BridgeC
 
 def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResult | int:
     """Run the climber; an exit status instead when a second signal broke the run."""
-    from helisnake.controller.climber import CheckFailed, Cycle
+    from helisnake.controller.climber import CheckFailed, Climber, Cycle
     from helisnake.controller.descend import Descender
     from helisnake.controller.pole_feel import PoleFeelingClimber, PoleFeelingDescender
 
@@ -568,6 +568,8 @@ def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResu
                                        replan=job.replan, **common)
     elif args.mode == "descend":
         climber = Descender(link, job.robot, job.plan, job.limits, observe, args.port, **common)
+    elif job.given is not None and args.given_pole == "trust":
+        climber = Climber(link, job.robot, job.plan, job.limits, observe, args.port, let_go=let_go, **common)
     else:
         # the wrap closes until it feels the pole, and the climb is planned on the pole it measured
         climber = PoleFeelingClimber(link, job.robot, job.plan, job.limits, observe, args.port, let_go=let_go,

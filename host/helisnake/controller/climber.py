@@ -129,6 +129,7 @@ class ClimbPlan:
     settle_tolerance: float = math.radians(1.0)  # rad, joints' goal error that ends a shape phase
     settle_timeout: float = 3.0  # s after a shape trajectory ends before it is a fault
     on_sensor_loss: str = choice_option("on_sensor_loss").default  # "hold" or "odometry"
+    given_pole: str = choice_option("given_pole").default  # "trust" or "feel" (the CLI's; pole_feel.py)
     wheel_ramp: float = 0.3  # s over which a drive ramps the wheels in and out (0: steps)
     grip_loop: bool = True  # after the grip, regulate the squeeze on the felt force (squeeze.py);
     # False: hold the commanded squeeze (open loop). Needs the grip analysis.

@@ -203,6 +203,9 @@ CHOICES: tuple[ChoiceOption, ...] = (
     ChoiceOption("on_sensor_loss", "ClimbPlan", ("hold", "odometry"),
                  "with a height sensor fitted, when it stops giving valid ranges mid-climb: hold, or "
                  "go on with the height from odometry (and say so)"),
+    ChoiceOption("given_pole", "ClimbPlan", ("trust", "feel"),
+                 "with --pole-diameter given: wrap straight to its coil, or feel the pole as without it "
+                 "and refuse a diameter further off than the squeeze loop follows (controller/pole_feel.py)"),
 )
 _CHOICE_BY_NAME = {o.name: o for o in CHOICES}
 

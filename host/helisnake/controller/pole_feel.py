@@ -55,7 +55,7 @@ REACH = 0.10
 FEEL_ERROR = 0.03  # the felt diameter's own error, at most (tests/pole: 1 % on the twin): a given one
 # is refused beyond REACH + FEEL_ERROR off it
 WIDE_MARGIN = 0.15  # the fast part stops this much wider than the widest pole the robot can coil ...
-GIVEN_MARGIN = 0.5  # ... or than the given diameter: a pole given a third too thin is met slowly too
+GIVEN_MARGIN = 0.35  # ... or than the given diameter: a pole given a quarter too thin is met slowly too
 FEEL_SPEED = math.radians(2.0)  # rad/s at the joints while the pole may be touched
 CONTACT_SHARE = 0.15  # ΣN felt, of the robot's weight, that is contact (moving joints read ±1 N without)
 CONTACT_READINGS = 2  # cycles in a row it must be felt (a single reading is not a pole)

@@ -9,7 +9,11 @@ check, see the coil's weight (see `_loads`), and the joints' so that a coil clos
 past the pole's surface is felt (the wrap's feel, controller/pole_feel.py): each joint
 pushes back along the coil's radial mode a, τ = −K a δ for a press δ, K the servos' own
 compliance (stall over its slope's span), so ΣN = K |a|² δ as model/grip.py's C says.
-The kinematic servos stand on their goals, not on the pole, so only Present Load shows it.
+The kinematic servos stand on their goals, not on the pole, so only Present Load shows it,
+and only at the servos' power-up compliance slope (the wrap's feel runs at it): once a climb
+writes its grip's slope, this plant keeps its old character (its servos report no load, the
+squeeze loop finds nothing felt and the planned squeeze stands), which the tests built on it
+rely on; the twin (sim/physics) is the plant whose grip is felt.
 
 Works for any board that exposes a VirtualBus (`sim://` in-process and the
 simavr board); the URL handlers install it for the world they describe
@@ -23,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from helisnake.model.grip_feel import radial_mode
-from helisnake.servo.dxl import DEFAULT_SLOPE, STALL_TORQUE_NM
+from helisnake.servo.dxl import CW_SLOPE, DEFAULT_SLOPE, STALL_TORQUE_NM
 from helisnake.sim.plant import G, Plant, PlantState
 from helisnake.model.robot import Robot
 from helisnake.servo.mapping import UNITS_PER_RAD, joint_angles_from_positions
@@ -106,6 +110,8 @@ class PlantHook:
     def _press_joints(self) -> None:
         """Each joint's Present Load from the coil's press on the pole (see the module)."""
         press = self.plant.press
+        if any(s.get(CW_SLOPE) != DEFAULT_SLOPE for s in self._joints):
+            press = 0.0  # a grip's slope written: see the module
         if press <= 0.0 and not self._pressing:
             return
         self._pressing = press > 0.0
