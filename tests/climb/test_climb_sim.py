@@ -168,10 +168,10 @@ def test_climb_on_a_bus_without_the_robot_gives_the_check_message(capsys, tmp_pa
 
 @pytest.mark.parametrize("argv, says", [
     (["--pole-diameter", "10"], "the coil makes 0.0404 turns of the pole"),
-    (["--pitch", "89.9"], "the coil makes 0.0029 turns"),
+    (["--pole-diameter", "0.145", "--pitch", "89.9"], "the coil makes 0.0029 turns"),
     (["--speed", "100"], "--speed 100 m/min: wheel servo 21: speed 1229.9 rpm"),
-    (["--squeeze", "0.05"], "--squeeze 0.05 m (grip on a helix radius of 0.0775 m): link too long"),
-    (["--squeeze", "0.02"], "--squeeze 0.02 m (grip on a helix radius of 0.1075 m): wheel offset 0.035 m: "
+    (["--pole-diameter", "0.145", "--squeeze", "0.05"], "--squeeze 0.05 m (grip on a helix radius of 0.0775 m): link too long"),
+    (["--pole-diameter", "0.145", "--squeeze", "0.02"], "--squeeze 0.02 m (grip on a helix radius of 0.1075 m): wheel offset 0.035 m: "
                             "the link body"),
     (["--wrap-speed", "-5"], "--wrap-speed -5 °/s must be >= 0.666 °/s (one Moving Speed unit) and <= 510 °/s"),
     (["--host-baud", "0"], "--host-baud 0 bit/s must be > 0"),

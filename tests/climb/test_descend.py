@@ -31,7 +31,7 @@ def test_down_from_a_fault_hold_then_unwrap_at_the_foot():
 
 def test_descend_refuses_a_robot_that_is_not_coiled(capsys):
     """Driving the wheels of a robot that does not grip the pole would slide it off."""
-    assert main(["descend", "--height", "0.1"]) == 1
+    assert main(["descend", "--height", "0.1", "--pole-diameter", "0.145"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "the joints are not in the coil of this pole and pitch" in err
 

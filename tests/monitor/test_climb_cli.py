@@ -8,14 +8,14 @@ from helisnake.cli import main
 
 def test_refused_before_anything_moves(tmp_path, capsys):
     summary = tmp_path / "s.json"
-    rc = main(["climb", "--height", "0.1", "--mu", "0.05", "--summary-json", str(summary)])
+    rc = main(["climb", "--height", "0.1", "--pole-diameter", "0.145", "--mu", "0.05", "--summary-json", str(summary)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1 and len(err) == 1
     # W / (0.75 μ) = 3.01 kg · 9.81 m/s² / (0.75 · 0.05) = 787 N
     assert err[0].startswith("helisnake: error: friction 0.05 cannot hold 3.0 kg at 15°: the coil must "
                              "press 787 N, it can press at most ")
     assert not summary.exists()  # the port was never opened
-    assert main(["climb", "--height", "0.1", "--squeeze", "0"]) == 1
+    assert main(["climb", "--height", "0.1", "--pole-diameter", "0.145", "--squeeze", "0"]) == 1
     assert "it presses 0 N (squeeze 0 mm" in capsys.readouterr().err
 
 

@@ -89,10 +89,11 @@ def wheels_turned(run):
     return any(r[4] != 0.0 for r in run["rows"])
 
 
+# with the squeeze loop's ±15 % band (w3-grip) the paper's pole, left out or given 10 % thin, climbs
+# on its measured diameter; the 0.17 m pole and a diameter given 10 % thick still slide 2-5 cm
 SLIDES = pytest.mark.xfail(strict=True, reason=(
-    "the grip on the measured pole slides on the twin: measured 0.6 % thin (0.1441 for 0.145 m), the "
-    "squeeze loop's climb slides 2-5 cm where a plan on 0.1445 m holds; the loop must follow that "
-    "(issue 16 section 2, controller/squeeze.py)"))
+    "the grip on the measured pole slides on the twin: the squeeze loop's climb slides 2-5 cm; the "
+    "loop must follow the measured pole (issue 16 section 2, controller/squeeze.py)"))
 
 
 @pytest.mark.parametrize("pole", [0.145, 0.17])
@@ -107,8 +108,7 @@ def test_left_out_the_pole_is_measured_and_said_before_the_wheels_turn(capsys, t
     assert all(r[1] in ("climb", "descend") for r in run["rows"] if r[4] != 0.0)
 
 
-@SLIDES
-@pytest.mark.parametrize("pole", [0.145, 0.17])
+@pytest.mark.parametrize("pole", [0.145, pytest.param(0.17, marks=SLIDES)])
 def test_left_out_the_pole_is_climbed(capsys, tmp_path, pole):
     run = climb(capsys, tmp_path, pole)
     assert run["rc"] == 0, run["err"]
@@ -127,8 +127,7 @@ def test_a_diameter_10_percent_off_is_measured_and_not_refused(capsys, tmp_path,
     assert run["summary"]["pole"]["given_m"] == pytest.approx(given, abs=1e-4)
 
 
-@SLIDES
-@pytest.mark.parametrize("given", GIVEN)
+@pytest.mark.parametrize("given", [pytest.param(GIVEN[0], marks=SLIDES), GIVEN[1]])
 def test_a_diameter_10_percent_off_still_climbs(capsys, tmp_path, given):
     run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{given:.4f}", "--given-pole", "feel")
     assert run["rc"] == 0, run["err"]

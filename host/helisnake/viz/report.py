@@ -72,7 +72,8 @@ def _inputs(csv_path: Path, summary_path: str | Path | None) -> dict[str, Any] |
 def _title(csv_path: Path, inputs: dict[str, Any] | None) -> str:
     title = f"helisnake {inputs.get('command', 'climb') if inputs else 'climb'}: {csv_path.name}"
     if inputs:
-        title += (f" — pole Ø {inputs['pole_diameter_m']:g} m, φ {inputs['pitch_deg']:g}°, "
+        pole = inputs.get("pole_diameter_m")  # None: left out, measured by feel (the summary's "pole")
+        title += (f" — pole Ø {f'{pole:g} m' if pole is not None else 'felt'}, φ {inputs['pitch_deg']:g}°, "
                   f"{inputs['speed_m_per_min']:g} m/min to {inputs['height_m']:g} m")
         if inputs.get("squeeze_m"):
             title += f", squeeze {inputs['squeeze_m']:g} m"
