@@ -15,7 +15,7 @@ from functools import cached_property
 import numpy as np
 
 from helisnake.errors import GeometryError, ServoRangeError
-from helisnake.model import collision, constraint, grip, thermal
+from helisnake.model import collision, constraint, grip, regulated_grip, thermal
 from helisnake.model.helix import Helix, LinkFrames, Model, link_frames, make_helix
 from helisnake.model.kinematics import inverse_kinematics, rot_xzy
 from helisnake.model.robot import Robot, check_joint_limits
@@ -288,6 +288,7 @@ class Endurance:
     # the same with the squeeze lowered to what the grip needs (the climb's thermal guard does
     # that first when a servo runs hot): None when there is nothing to lower
     lowered: Endurance | None = None
+    regulated: bool = False  # the loads are the squeeze loop's grip at its target force
 
     @property
     def hold_servo(self) -> int:
@@ -306,6 +307,13 @@ class Endurance:
     def climb_time(self) -> float:
         """s of climbing (up or down) before a servo reaches its limit."""
         return float(np.min(self.climb_s))
+
+    @property
+    def limit_time(self) -> float:
+        """s from the start of the climb until the first servo reaches its limit, climbing
+        `height` and then holding there (in the climb when it comes before the top)."""
+        t_up = self.height / self.speed if self.speed > 0 else 0.0
+        return self.climb_time if self.climb_time < t_up else t_up + self.hold_time
 
     @property
     def reach(self) -> float:
@@ -342,6 +350,11 @@ class Endurance:
         text = (f"can hold {thermal.format_duration(self.hold_time)} {where} "
                 f"({self.robot.servo_labels[self.hold_servo]}), climb {reach} and back down before the "
                 f"{self.limit:g} °C limit ({self.robot.servo_labels[self.climb_servo]})")
+        if self.speed > 0 and self.limit_time < self.height / self.speed:
+            text += (f"; the limit comes {self.speed * self.limit_time:.2f} m up, climbing, "
+                     f"{thermal.format_duration(self.limit_time)} in")
+        if self.regulated:
+            text += f" (the squeeze loop's grip, {self.squeeze * 1e3:.1f} mm in the model)"
         if self.lowered is not None:
             low = self.lowered
             text += (f"; with the squeeze lowered to {low.squeeze * 1e3:.1f} mm, {thermal.format_duration(low.hold_time)}"
@@ -368,22 +381,24 @@ RELAX_STEP = 0.25e-3  # m: a squeeze within this of the need is not worth moving
 
 
 def needed_squeeze(robot: Robot, radius: float, analysis: grip.GripAnalysis, margin: float = GRIP_NEED) -> float:
-    """m: the squeeze whose grip margin is `margin`, no more. The normal force grows linearly
-    with the squeeze beyond the surface's give and the coil's straddle (grip.analyse), so two
-    analyses, at the squeeze and 1 mm above it, give the line."""
-    more = grip.analyse(robot, analysis.pitch, radius, grip.Surface(analysis.mu), analysis.squeeze + 1e-3,
-                        analysis.stiffness, analysis.mass, grip.squeeze_profile(robot.links - 1))
-    per_m = (more.normal_available - analysis.normal_available) / 1e-3
-    if per_m <= 0:
-        return analysis.squeeze
-    return max(0.0, analysis.squeeze - (analysis.normal_available - margin * analysis.normal_required) / per_m)
+    """m: the squeeze whose grip margin is `margin`, no more (regulated_grip.squeeze_for)."""
+    return regulated_grip.squeeze_for(robot, radius, analysis, margin * analysis.normal_required)
 
 
 def endurance(robot: Robot, analysis: grip.GripAnalysis, speed: float, height: float, *,
               ambient: float = thermal.DEFAULT_AMBIENT_C, limit: float = thermal.DEFAULT_TEMP_LIMIT_C,
-              supply_v: float = thermal.MODEL_SUPPLY_V, radius: float | None = None) -> Endurance:
+              supply_v: float = thermal.MODEL_SUPPLY_V, radius: float | None = None,
+              loop: bool = False) -> Endurance:
     """The endurance of the grip `analysis` climbing `height` m at `speed` m/s (model/thermal.py).
-    With the coil's `radius` (m), also with the squeeze lowered to the grip's need (`lowered`)."""
+    With the coil's `radius` (m): `loop`, the squeeze loop regulates the grip (the climb's
+    default), so the joints hold the torques of the grip at its target force
+    (regulated_grip.regulated), whatever the planned squeeze; open loop, also with the squeeze
+    lowered to the grip's need (`lowered`)."""
+    if loop:
+        if radius is None:
+            raise ValueError("endurance(loop=True) needs the coil's radius")
+        analysis = regulated_grip.regulated(robot, radius, analysis)
+        return replace(_endurance(robot, analysis, speed, height, ambient, limit, supply_v), regulated=True)
     e = _endurance(robot, analysis, speed, height, ambient, limit, supply_v)
     if radius is None:
         return e

@@ -63,11 +63,34 @@ def test_plan_prints_the_binding_servo_and_its_time(capsys, paper):
     robot, g, radius = paper
     code, out, _ = run(capsys, "plan", "--height", "0.3")
     assert code == 0
-    e = endurance(robot, g.strained, 1 / 60, 0.3, radius=radius)
+    # the climb's default: the squeeze loop holds the grip at its target, whatever the plan's squeeze
+    e = endurance(robot, g.strained, 1 / 60, 0.3, radius=radius, loop=True)
     line = next(x for x in out.splitlines() if "can hold" in x)
     assert f"can hold {thermal.format_duration(e.hold_time)} at 0.3 m (joint" in line
     assert f"climb {e.reach:.2f} m and back down" in line
-    assert f"with the squeeze lowered to {e.lowered.squeeze * 1e3:.1f} mm" in line
+    assert "(the squeeze loop's grip" in line and "squeeze lowered" not in line
+
+
+def test_the_regulated_grip_presses_the_loops_target_and_costs_less_torque(paper):
+    """The planner's loads come from the grip at the loop's target force, W/(μ·use) with its
+    margin (worked out here from the robot's mass, not by the model's code), and squeeze.py
+    regulates to the same force (one home: model/regulated_grip.py)."""
+    from helisnake.controller.squeeze import SqueezeLoop
+    from helisnake.model.grip import FRICTION_USE, squeeze_profile
+    from helisnake.model.regulated_grip import LOOP_MARGIN, regulated
+    robot, g, radius = paper
+    weight = robot.links * robot.link_mass * 9.81
+    target = LOOP_MARGIN * weight / (0.9 * FRICTION_USE)
+    r = regulated(robot, radius, g.strained)
+    assert r.normal_available == pytest.approx(target, rel=2e-3)
+    assert r.squeeze < g.squeeze and float(np.max(r.joint_torque)) < float(np.max(g.strained.joint_torque))
+    loop = SqueezeLoop(robot, radius, PHI, np.zeros((robot.links - 1, 3)), squeeze_profile(robot.links - 1),
+                       g.analysis, g.squeeze)
+    assert loop.target == pytest.approx(target, rel=2e-3)
+    e = endurance(robot, g.strained, 1 / 60, 0.0, radius=radius, loop=True)
+    assert e.regulated and e.lowered is None  # the loop already holds the need: nothing to lower
+    assert e.hold_load.max() == pytest.approx(float(np.max(r.joint_torque)) / robot.joint_stall_torque)
+    assert e.hold_time == pytest.approx(reference_time(e.hold_load.max()), rel=1e-3)
 
 
 def test_lowering_the_squeeze_to_the_grips_need_cools_the_joints(paper):
@@ -92,10 +115,11 @@ def test_plan_json_carries_it(capsys):
     assert len(e["servos"]) == 25 and e["charge_mah"] > 0 and e["refusal"] is None
 
 
-def test_climb_refused_up_front_when_it_cannot_come_back_down(capsys, paper):
+@pytest.mark.parametrize("loop", [True, False], ids=["squeeze loop", "open loop"])
+def test_climb_refused_up_front_when_it_cannot_come_back_down(capsys, paper, loop):
     robot, g, radius = paper
-    reach = endurance(robot, g.strained, 1 / 60, 0.0, radius=radius).best_reach
-    code, out, err = run(capsys, "climb", "--height", f"{reach * 1.2:.2f}")
+    reach = endurance(robot, g.strained, 1 / 60, 0.0, radius=radius, loop=loop).best_reach
+    code, out, err = run(capsys, "climb", "--height", f"{reach * 1.2:.2f}", *([] if loop else ["--open-loop-grip"]))
     assert code != 0 and err.count("\n") == 1 and "Traceback" not in err
     assert "--height" in err and "joint 3 pitch (id 8)" in err and f"at most {reach:.2f} m" in err
     assert "height" not in out  # refused before anything moved
@@ -108,6 +132,9 @@ def test_climb_refused_up_front_when_it_cannot_come_back_down(capsys, paper):
     (["climb", "--height", "0.1", "--port", "sim://?plant=physics&battery=50"], "battery=50.0 out of range"),
     (["climb", "--height", "0.1", "--port", "sim://?plant=physics&battery=1"], "battery=1 A·h is too weak"),
     (["climb", "--height", "0.1", "--port", "sim://?ambient=30"], "ambient= needs plant=physics"),
+    (["climb", "--height", "0.1", "--speed", "fast"], "not a number: 'fast'"),
+    (["descend", "--height", "0.1", "--speed", "auto"], "--speed auto chooses a climb's speed"),
+    (["climb", "--height", "0.1", "--port", "sim://?plant=physics&battery=0.05"], "battery=0.05 out of range"),
 ])
 def test_bad_thermal_and_battery_input_is_one_line(capsys, argv, says):
     code, _, err = run(capsys, *argv)

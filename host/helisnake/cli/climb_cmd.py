@@ -93,9 +93,17 @@ def _add_option(p: argparse.ArgumentParser, o: Option, text: str | None = None,
     """One table option as an argument, in the CLI's unit (`dest` is the field's name)."""
     if o.type is not float:
         raise TypeError(f"{o.name}: only float options are parsed")  # a new type needs its parser here
-    p.add_argument(o.flag, dest=o.name, type=finite_float, metavar=o.metavar,
+    p.add_argument(o.flag, dest=o.name, type=_number_or(o.word) if o.word else finite_float,
+                   metavar=o.metavar + (f"|{o.word}" if o.word else ""),
                    default=o.default if default is None else default, required=o.default is None,
                    help=o.cli_help(text, None if default is None else f"{default:g}").replace("%", "%%"))
+
+
+def _number_or(word: str) -> Callable[[str], float | str]:
+    """An option's parser that takes a number or its word ("auto")."""
+    def number(text: str) -> float | str:
+        return text if text == word else finite_float(text)
+    return number
 
 
 def _common_arguments(p: argparse.ArgumentParser, height_help: str) -> None:
@@ -133,6 +141,12 @@ def _check_args(args: argparse.Namespace) -> None:
     """Every table option within its range (the same check ClimbPlan makes, said as a flag)."""
     if not 0 < args.host_baud <= 4_000_000:
         raise ConfigError(f"--host-baud {args.host_baud} bit/s must be > 0 and <= 4000000")
+    speed = option("speed")
+    args.auto_speed = args.speed == speed.word
+    if args.auto_speed:
+        if args.mode != "climb":
+            raise ConfigError(f"--speed {speed.word} chooses a climb's speed: a descent takes a number (m/min)")
+        args.speed = speed.default  # the way down, and the plan's checks, at the default
     for o in OPTIONS:
         value = getattr(args, o.name)
         if value is not None and not o.robot_range:  # --squeeze: None asks for the recommendation
@@ -423,7 +437,8 @@ def _plan(args: argparse.Namespace, refuse: bool = True) -> _Job:
     given = {o.name: o.from_cli(getattr(args, o.name)) for o in OPTIONS}
     plan = ClimbPlan(**{o.name: given[o.name] for o in OPTIONS if o.owner == "ClimbPlan"},
                      **{c.name: getattr(args, c.name) for c in CHOICES if c.owner == "ClimbPlan"},
-                     compliance_slope=grip.slope, descend=args.descend, grip_loop=args.grip_loop)
+                     compliance_slope=grip.slope, descend=args.descend, grip_loop=args.grip_loop,
+                     auto_speed=args.auto_speed)
     limits = HealthLimits(**{o.name: given[o.name] for o in OPTIONS if o.owner == "HealthLimits"})
     return _Job(robot, plan, limits, grip)
 
@@ -588,9 +603,10 @@ def _print_result(recorder: Recorder, result: ClimbResult, summary: dict[str, An
     print(height_line(result))
     if simulated and math.isfinite(recorder.measured_speed):
         v = recorder.measured_speed * 60.0
-        err = (v / (plan.speed * 60.0) - 1.0) * 100.0
+        commanded = (result.speed_chosen if plan.auto_speed else plan.speed) * 60.0
+        err = (v / commanded - 1.0) * 100.0
         print(f"climb speed measured in the plant: {v:.4f} m/min (commanded "
-              f"{plan.speed * 60.0:g} m/min, {err:+.2f}%), max slip "
+              f"{'auto, last ' if plan.auto_speed else ''}{commanded:g} m/min, {err:+.2f}%), max slip "
               f"{recorder.max_slip:.2e} m/s ({100.0 * recorder.max_slip_ratio:.3g} % of the rolling speed)")
     sys.stdout.flush()
 

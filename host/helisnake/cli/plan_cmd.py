@@ -184,10 +184,12 @@ def add_ambient_argument(p: argparse.ArgumentParser) -> None:
 def endurance_from_args(args: argparse.Namespace, robot: Robot, g: GripPlan, speed: float,
                         radius: float) -> Endurance:
     """How long the servos last holding and climbing `args.height` at `speed` m/s on a coil of
-    `radius` m, as gripped and with the squeeze lowered (ambient checked)."""
+    `radius` m (ambient checked): with the squeeze loop's grip (the climb's default; `plan`
+    has no open loop), or open loop as gripped and with the squeeze lowered."""
     o = option("ambient")
     o.check(o.from_cli(args.ambient), cli=True)
-    return endurance(robot, g.strained, abs(speed), args.height, ambient=o.from_cli(args.ambient), radius=radius)
+    return endurance(robot, g.strained, abs(speed), args.height, ambient=o.from_cli(args.ambient), radius=radius,
+                     loop=getattr(args, "grip_loop", True))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -229,6 +231,8 @@ def endurance_json(e: Endurance) -> dict[str, Any]:
         "climb_s": _seconds(e.climb_time),
         "climb_servo": labels[e.climb_servo],
         "reach_m": _seconds(e.reach),
+        "limit_s": _seconds(e.limit_time),
+        "squeeze_loop": e.regulated,
         "lowered_squeeze_m": None if e.lowered is None else e.lowered.squeeze,
         "lowered_hold_s": None if e.lowered is None else _seconds(e.lowered.hold_time),
         "lowered_reach_m": None if e.lowered is None else _seconds(e.lowered.reach),

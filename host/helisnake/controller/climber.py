@@ -55,7 +55,7 @@ from helisnake.controller.options import check_fields, choice_option, option, wr
 from helisnake.controller.phases import PhaseName
 from helisnake.controller.shape import ShapeTrajectory, min_jerk, shape_trajectory
 from helisnake.controller.squeeze import TORQUE_SHARE, SqueezeLoop
-from helisnake.controller.thermal import Forecast, ThermalObserver
+from helisnake.controller.thermal import AutoSpeed, Forecast, SpeedChoice, ThermalObserver
 from helisnake.errors import HelisnakeError
 from helisnake.link import LinkLost
 from helisnake.model.grip import GripAnalysis, squeeze_profile
@@ -91,6 +91,7 @@ RELAX_HORIZON_S = 120.0
 RELAX_MIN_S = 2.0  # s the squeeze takes to come down, at least
 THERMAL_EVERY_S = 0.5  # s between forecasts
 THERMAL_MIN_HEIGHT = 0.01  # m: below this the robot is at the foot, nothing to come down from
+AUTO_STEP = 0.05  # --speed auto: a new choice this much off the running speed changes it (ramped)
 
 
 def _ramp(t: float, duration: float) -> float:
@@ -130,6 +131,8 @@ class ClimbPlan:
     wheel_ramp: float = 0.3  # s over which a drive ramps the wheels in and out (0: steps)
     grip_loop: bool = True  # after the grip, regulate the squeeze on the felt force (squeeze.py);
     # False: hold the commanded squeeze (open loop). Needs the grip analysis.
+    auto_speed: bool = False  # climb at the thermally constrained speed (thermal.AutoSpeed), re-chosen
+    # as it climbs within the options table's range; `speed` is then the way down's
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -180,6 +183,7 @@ class ClimbResult:
     thermal_actions: list[str] = field(default_factory=list)  # what the thermal guard did, and why
     forecast: Forecast | None = None  # at the end: the servo nearest its limit, holding as left
     hottest: str = ""  # that servo's name
+    speed_chosen: float = math.nan  # m/s: with auto_speed, the climb speed chosen last
     start: float = 0.0
     end: float = 0.0
     height: float = 0.0  # m at the end: measured (fused) or odometry, as `height_source` says
@@ -272,6 +276,10 @@ class Climber:
         # the forecasts end at each servo's Temperature Limit (read in the check phase), where its
         # alarm would switch torque off; the health limit below it is the last line (_heat_way_down)
         self.thermal = ThermalObserver(robot, plan.ambient)
+        self.auto = (AutoSpeed(robot, self.thermal, plan.pitch, plan.height, plan.speed,
+                               option("speed").word_range.high,
+                               0.0 if grip is None else grip.wheel_torque / grip.wheel_stall_torque)
+                     if plan.auto_speed else None)
         self._thermal_fed: dict[int, float] = {}
         self._next_forecast = 0.0
         self._turn_back: str | None = None  # why the thermal guard wants the robot down
@@ -490,15 +498,33 @@ class Climber:
         t0 = self._now()
         up = wheel_speed > 0
         speed = math.copysign(self.plan.speed, wheel_speed)
+        auto = self.auto if name == PhaseName.CLIMB and up else None
+        start_ws, next_auto = wheel_speed, math.inf  # --speed auto: the wheel speed ramped from, next choice
+        if auto is not None:
+            speed = self._auto_speed(auto)
+            wheel_speed = start_ws = wheel_speed * speed / self.plan.speed
+            next_auto = t0 + THERMAL_EVERY_S
         self.monitor.start_drive(t0, wheel_speed, speed, target - self.odometry)
         ramp = self.plan.wheel_ramp
         # a raised-cosine ramp out covers half the distance full speed would over its time
         braking = 0.5 * ramp * abs(wheel_speed) * self.robot.wheel_radius * self._rise_sine
         stop_at: float | None = None  # when the ramp out began
-        h0 = self._height()
+        h0, t_path, changed_at = self._height(), t0, t0
         while True:
             now = self._now()
             height = self._height()  # measured with a height sensor, else odometry
+            if auto is not None and now >= next_auto and stop_at is None:
+                # regulated online: a new choice ramps the wheels over to it, and the monitor and
+                # the planned path start again from here at the new speed
+                next_auto = now + THERMAL_EVERY_S
+                choice = auto.choose(self.link.clock.now(), height)
+                if abs(choice.speed / speed - 1.0) > AUTO_STEP:
+                    start_ws = self._ramped(start_ws, wheel_speed, now - changed_at, ramp)
+                    wheel_speed *= choice.speed / speed
+                    speed = self._auto_speed(auto, choice)
+                    self.monitor.start_drive(now, wheel_speed, speed, target - height)
+                    braking = 0.5 * ramp * abs(wheel_speed) * self.robot.wheel_radius * self._rise_sine
+                    h0, t_path, changed_at = height, now, now
             to_go = (target - height) if up else (height - target)
             # the thermal guard wants the squeeze lowered or the robot down: ramp out, never step
             if stop_at is None and (to_go <= braking or (up and (self._turn_back is not None
@@ -508,8 +534,9 @@ class Climber:
                 break
             share = _ramp(now - t0, ramp) * (1.0 if stop_at is None else 1.0 - _ramp(now - stop_at, ramp))
             # at full speed the measured height closes on the plan (the ramp in lags it by half its time)
-            closing = self._closing(h0 + speed * (now - t0 - 0.5 * ramp), speed) if share == 1.0 else 1.0
-            self._command_wheels(wheel_speed * share * closing, trim=share == 1.0)
+            closing = self._closing(h0 + speed * (now - t_path - 0.5 * ramp), speed) if share == 1.0 else 1.0
+            running = self._ramped(start_ws, wheel_speed, now - changed_at, ramp)
+            self._command_wheels(running * share * closing, trim=share == 1.0 and running == wheel_speed)
             self._send_drive()
             self._cycle(period)
         self._command_wheels(0.0)
@@ -517,6 +544,19 @@ class Climber:
         self.monitor.stop_drive()
         if name == PhaseName.CLIMB:
             self.result.climb_time = self._now() - t0
+
+    @staticmethod
+    def _ramped(start: float, end: float, t: float, ramp: float) -> float:
+        """The wheel speed t s into a ramp from `start` to `end` (raised cosine)."""
+        return end if start == end else start + (end - start) * _ramp(t, ramp)
+
+    def _auto_speed(self, auto: AutoSpeed, choice: SpeedChoice | None = None) -> float:
+        """--speed auto: the speed chosen now (or `choice`), said in the thermal actions."""
+        choice = choice or auto.choose(self.link.clock.now(), self._height())
+        self.result.speed_chosen = choice.speed
+        self.result.thermal_actions.append(
+            f"{choice.text(self.robot, float(np.min(self.thermal.limit)))}, at {self._now():.0f} s")
+        return choice.speed
 
     def _height(self) -> float:
         """m climbed: fused with the height sensor when one is fitted, else odometry."""

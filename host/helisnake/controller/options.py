@@ -21,6 +21,11 @@ from helisnake.errors import ConfigError
 from helisnake.model import thermal
 
 
+# m/s: the fastest `--speed auto` may choose. On the twin the paper's coil climbed at 3 m/min
+# with 22 % slip and its joints at 0.8 of stall (the monitor's limit) while the wheels sped up
+AUTO_SPEED_MAX = 3.0 / 60.0
+
+
 def _same(v: float) -> float:
     return v
 
@@ -90,6 +95,9 @@ class Option:
     default_doc: str = ""  # the default in words, where the CLI works it out (else the number)
     robot_range: bool = False  # the robot narrows the range: checked once the robot is known
     type: type = float
+    word: str = ""  # a word the CLI takes instead of a number ("auto": the controller chooses)
+    word_range: Range | None = None  # SI: where the controller's choice may go
+    word_help: str = ""  # what the word does
 
     @property
     def flag(self) -> str:
@@ -119,7 +127,15 @@ class Option:
         """--help's line: `text` and `default` where one command says them otherwise."""
         default = default or self.default_text
         return (f"{text or self.help}, in {self.unit.name}, {self.range.text(self.unit)} "
-                f"({'' if default == 'required' else 'default '}{default})")
+                f"({'' if default == 'required' else 'default '}{default})" + self.word_text)
+
+    @property
+    def word_text(self) -> str:
+        """'; or auto: ...' for an option that takes a word; else ''."""
+        if not self.word:
+            return ""
+        assert self.word_range is not None
+        return f"; or {self.word}: {self.word_help}, {self.word_range.text(self.unit)} {self.unit.name}"
 
 
 class OptionError(ConfigError):
@@ -148,7 +164,10 @@ OPTIONS: tuple[Option, ...] = (
     Option("pitch", "ClimbPlan", DEGREE, 15.0, Range(0.0, math.radians(90.0), high_open=True),
            "helix pitch angle, each link's elevation above the horizontal", "DEG"),
     Option("speed", "ClimbPlan", M_PER_MIN, 1.0, Range(0.0), "climb speed", "M_PER_MIN",
-           hint="descend with --descend"),
+           hint="descend with --descend", word="auto", word_range=Range(0.0, AUTO_SPEED_MAX),
+           word_help="the fastest climb that keeps every servo below its temperature limit with a margin, "
+                     "from the wheels' speed-torque line at the present supply and the observer's "
+                     "temperatures, regulated as it climbs (it descends at the default)"),
     Option("height", "ClimbPlan", METRE, None, Range(0.0, 1000.0), "height to climb", "M"),
     Option("squeeze", "ClimbPlan", METRE, 0.0, Range(0.0, low_open=False),
            "grip: command the helix radius this much below the pole's (0: no grip phase)", "M",
@@ -229,8 +248,9 @@ def readme_table() -> str:
     """The README's climb-options table (tests/climb/test_options.py checks it)."""
     lines = ["| option | unit | range | default | meaning |", "|---|---|---|---|---|"]
     for o in OPTIONS:
-        lines.append(f"| `{o.flag} {o.metavar}` | {o.unit.name} | {o.range.text(o.unit)} | {o.default_text} "
-                     f"| {o.help} |")
+        flag = f"{o.flag} {o.metavar}" + (f"\\|{o.word}" if o.word else "")  # a | in a cell escaped
+        lines.append(f"| `{flag}` | {o.unit.name} | {o.range.text(o.unit)} | {o.default_text} "
+                     f"| {o.help}{o.word_text} |")
     for c in CHOICES:
         words = "\\|".join(c.choices)  # a | in a cell escaped
         lines.append(f"| `{c.flag} {words}` | | | {c.default} | {c.help} |")

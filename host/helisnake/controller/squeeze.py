@@ -8,7 +8,7 @@ point). Here the squeeze s (the goals are the helix of radius R − s, each join
 share of it, model.grip.squeeze_profile) is an integrator on the force error:
 
     ds/dt = (N* − ΣN_est) / (dN/ds) / TIME_CONSTANT,   |ds/dt| ≤ MAX_RATE,
-    N* = LOOP_MARGIN · W / (μ · FRICTION_USE)        (model/grip.py's need),
+    N* = LOOP_MARGIN · W / (μ · FRICTION_USE)        (model/regulated_grip.py's target),
 
 with dN/ds the grip analysis' k C, ΣN_est from grip_sense.py. The joints come first:
 while the most loaded joint's estimated torque is above TORQUE_SHARE of stall the
@@ -28,12 +28,10 @@ import numpy as np
 from helisnake.controller.grip_sense import GripFeel
 from helisnake.controller.shape import helix_joint_angles
 from helisnake.model.grip import GripAnalysis, coil_compliance
+from helisnake.model.regulated_grip import loop_target
 from helisnake.model.robot import Robot
 from helisnake.planner import SQUEEZE_MAX
 
-# on the need W/(μ·use): the margin the planner's recommendation aims for (at 1.2 the twin's
-# coil slid 10 mm settling on a 0.12 m pole and climbed at half speed)
-LOOP_MARGIN = 1.2
 # of stall: the most the loop lets a joint hold. The monitor trips at 0.8; driving winds the
 # leading joints up by 0.1–0.2 of stall within a round of the servos (at 0.7 the paper's climb
 # left a pitch at 0.81 on the twin).
@@ -59,7 +57,7 @@ class SqueezeLoop:
                  profile: np.ndarray, grip: GripAnalysis, squeeze: float) -> None:
         self.robot, self.radius, self.pitch = robot, radius, pitch
         self.coil, self.profile = coil, np.asarray(profile, dtype=float)[:, None]
-        self.target = LOOP_MARGIN * grip.normal_required
+        self.target = loop_target(grip)
         # N per m of squeeze: the analysis' k C
         self.gain = grip.stiffness * coil_compliance(robot, pitch, radius, profile).normal_per_stiffness
         self.squeeze = squeeze

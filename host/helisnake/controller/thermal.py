@@ -10,7 +10,9 @@ a reading moves the model's case only when the model leaves the reading's ±0.5 
 winding moves with it (the correction is heat the model did not know of).
 
 The time left is the model run forward at the present loads until a case reaches the
-limit. Only Present Load, Present Temperature and Present Voltage are used, so this runs
+limit. The present load, for a forecast, is each servo's measured load as a running root
+mean square over LOAD_WINDOW_S (the copper loss goes with its square): one reading of a
+round of the servos swings by a tenth of stall as the coil settles and the wheels wind it. Only Present Load, Present Temperature and Present Voltage are used, so this runs
 on hardware as it does on the twin.
 
 Ambient: the plan's, or the coolest servo's first reading when that is warmer (servos
@@ -25,10 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from helisnake.model import thermal
+from helisnake.model import climb_speed, thermal
 from helisnake.model.robot import Robot
 
 QUANTUM = 0.5  # °C, half the sensor's resolution
+LOAD_WINDOW_S = 10.0  # s, the time constant of the forecast's mean square load (40 readings a servo)
 
 
 @dataclass(frozen=True)
@@ -54,6 +57,7 @@ class ThermalObserver:
         self.winding = np.full(n, math.nan)
         self.case = np.full(n, math.nan)
         self.load = np.zeros(n)  # share of the model's stall, as of the last reading
+        self.load_ms = np.zeros(n)  # its running mean square (LOAD_WINDOW_S), for forecasts
         self.supply = np.full(n, thermal.MODEL_SUPPLY_V)
         self._t = np.full(n, math.nan)
         self._plan_ambient = ambient
@@ -64,7 +68,9 @@ class ThermalObserver:
         a share of stall (−1..1) and Present Voltage (V)."""
         if not math.isfinite(case_reading):
             return
-        if math.isnan(self._t[index]):
+        first = math.isnan(self._t[index])
+        keep = 0.0 if first else math.exp(-max(t - self._t[index], 0.0) / LOAD_WINDOW_S)
+        if first:
             self.winding[index] = self.case[index] = case_reading
             self._coolest = min(self._coolest, case_reading)
             self.ambient = max(self._plan_ambient, self._coolest)
@@ -80,6 +86,7 @@ class ThermalObserver:
         self._t[index] = t
         self.supply[index] = supply_v if math.isfinite(supply_v) and supply_v > 0 else self.supply[index]
         self.load[index] = abs(duty) * self.supply[index] / thermal.MODEL_SUPPLY_V
+        self.load_ms[index] = keep * self.load_ms[index] + (1.0 - keep) * self.load[index] ** 2
 
     def predict_to(self, index: int, t: float) -> None:
         """The servo's estimates carried forward to t at its last load."""
@@ -100,17 +107,82 @@ class ThermalObserver:
                                   self.ambient, dt)
         return np.where(known, w, math.nan), np.where(known, c, math.nan)
 
-    def forecast(self, t: float, load_scale: np.ndarray | float = 1.0) -> Forecast:
-        """Which servo reaches the limit first from t at its present load (× `load_scale`)."""
+    def present_load(self) -> np.ndarray:
+        """(n,) each servo's load (share of stall) as a forecast takes it: the running RMS."""
+        return np.sqrt(self.load_ms)
+
+    def forecast(self, t: float, load_scale: np.ndarray | float = 1.0, node: int = thermal.CASE,
+                 margin: float = 0.0) -> Forecast:
+        """Which servo reaches its limit (less `margin` °C) first from t at its present load
+        (× `load_scale`): its case, where the alarm looks, or with `node` WINDING its winding."""
         w, c = self.estimates(t)
         known = ~np.isnan(w)
         if not known.any():
             return Forecast(-1, math.inf, math.nan, math.nan)
-        load = self.load * load_scale
+        load = self.present_load() * load_scale
         left = self.model.time_to(np.where(known, w, self.ambient), np.where(known, c, self.ambient),
                                   thermal.winding_power(load), thermal.case_power(self.supply),
-                                  self.ambient, self.limit)
+                                  self.ambient, self.limit - margin, node=node)
         left = np.where(known, left, math.inf)
         i = int(np.argmin(left))
         return Forecast(i, float(left[i]), float(w[i]), float(c[i]))
 
+
+
+@dataclass(frozen=True)
+class SpeedChoice:
+    """What `--speed auto` chose, and from what (model/climb_speed.py). m/s, V, °C, s."""
+
+    speed: float  # the climb speed chosen: the wheels' ceiling, capped
+    ceiling: float  # the fastest the wheels' speed-torque line allows at `supply`
+    cap: float  # the options table's most
+    slowest: float  # the slowest whose trip ends before the hottest servo's limit less the margin
+    supply: float
+    wheel_load: float  # share of stall the most loaded wheel needs
+    forecast: Forecast  # the hottest servo, to its limit less the margin
+
+    @property
+    def keeps_cool(self) -> bool:
+        return self.speed >= self.slowest
+
+    def text(self, robot: Robot, limit: float) -> str:
+        by = "the options' cap" if self.cap < self.ceiling else "the wheels' speed-torque line"
+        f = self.forecast
+        heat = ("no servo heads for its limit at its present load" if not math.isfinite(f.seconds) else
+                f"{robot.servo_name(f.index)} reaches {limit - climb_speed.TEMPERATURE_MARGIN_C:g} °C (its limit less "
+                f"{climb_speed.TEMPERATURE_MARGIN_C:g}) in {thermal.format_duration(f.seconds)}, so the trip needs "
+                f"at least {self.slowest * 60:.2f} m/min")
+        verdict = "" if self.keeps_cool else ": no speed keeps it below; the guard turns back in time"
+        return (f"speed auto: {self.speed * 60:.2f} m/min ({by}: the wheels allow {self.ceiling * 60:.2f} m/min "
+                f"at {self.supply:.1f} V with {climb_speed.WHEEL_TORQUE_MARGIN:g}× the most loaded wheel's "
+                f"{self.wheel_load:.0%} of stall, the cap {self.cap * 60:g}); {heat}{verdict}")
+
+
+CRAWL = 0.05  # of the cap: the slowest auto ever commands
+
+
+class AutoSpeed:
+    """The climb speed regulated on the servos' state (`climb --speed auto`): re-chosen from
+    the present supply and loads and the observer's temperatures every time it is asked."""
+
+    def __init__(self, robot: Robot, observer: ThermalObserver, pitch: float, height: float,
+                 descent_speed: float, cap: float, wheel_load: float = 0.0) -> None:
+        """`wheel_load`: the grip analysis' share of stall the most loaded wheel carries, the
+        least the choice counts on before the wheels have reported."""
+        self.robot, self.observer, self.pitch = robot, observer, pitch
+        self.height, self.descent_speed, self.cap = height, descent_speed, cap
+        self.wheel_load = wheel_load
+
+    def choose(self, t: float, climbed: float) -> SpeedChoice:
+        """The speed for the rest of the climb, at time t (link clock) with `climbed` m done."""
+        o = self.observer
+        wheels = slice(self.robot.n_joint_servos, self.robot.n_servos)
+        supply = float(np.min(o.supply[wheels]))
+        load = max(float(np.max(o.present_load()[wheels])), self.wheel_load)
+        ceiling = climb_speed.climb_speed(self.robot, self.pitch,
+                                          climb_speed.wheel_speed_ceiling(self.robot, supply, load))
+        f = o.forecast(t, margin=climb_speed.TEMPERATURE_MARGIN_C)
+        slowest = climb_speed.slowest_speed(f.seconds, max(self.height - climbed, 0.0), self.height,
+                                            self.descent_speed)
+        # a wheel that cannot carry its load at any speed still gets a crawl: the monitor judges it
+        return SpeedChoice(max(min(ceiling, self.cap), CRAWL * self.cap), ceiling, self.cap, slowest, supply, load, f)

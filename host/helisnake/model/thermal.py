@@ -104,6 +104,9 @@ def bus_current(load: np.ndarray, power_out: np.ndarray, supply_v: float) -> np.
     return p / supply_v + STANDBY_CURRENT_A
 
 
+WINDING, CASE = 0, 1  # the model's nodes, in the order of its state (T_w, T_c)
+
+
 class TwoNode:
     """Exact steps of the linear two-node model for powers held over each step, vectorised
     over servos. Temperatures in °C."""
@@ -133,22 +136,25 @@ class TwoNode:
         return ss_w + out[0], ss_c + out[1]
 
     def time_to(self, t_w: np.ndarray, t_c: np.ndarray, p_w: np.ndarray, p_c: np.ndarray,
-                ambient: float, limit: np.ndarray | float, horizon: float = 24 * 3600.0) -> np.ndarray:
-        """s until the case reaches `limit` (°C) at constant powers: 0 when it is there, inf
-        when it does not within `horizon` (it settles below). Vectorised over servos: a
-        geometric grid finds the first crossing, bisection refines it to 1 ms."""
+                ambient: float, limit: np.ndarray | float, horizon: float = 24 * 3600.0,
+                node: int = CASE) -> np.ndarray:
+        """s until the case (`node` WINDING: the winding) reaches `limit` (°C) at constant
+        powers: 0 when it is there, inf when it does not within `horizon` (it settles below).
+        Vectorised over servos: a geometric grid finds the first crossing, bisection refines
+        it to 1 ms."""
         shape = np.broadcast_shapes(np.shape(t_w), np.shape(t_c), np.shape(p_w), np.shape(p_c), np.shape(limit))
         t_w, t_c, p_w, p_c, limit = (np.broadcast_to(np.asarray(x, dtype=float), shape).ravel()
                                      for x in (t_w, t_c, p_w, p_c, limit))
         ss_w, ss_c = self.steady(p_w, p_c, ambient)
         modal = self._inv @ np.stack([t_w - ss_w, t_c - ss_c])  # (2, n)
-        weight = self._vec[1][:, None] * modal  # the case's share of each mode
+        weight = self._vec[node][:, None] * modal  # the node's share of each mode
+        settle = (ss_w, ss_c)[node]  # where that node settles
 
-        def case_at(t: np.ndarray) -> np.ndarray:  # t (k, n) or (k, 1) -> (k, n)
-            return ss_c + np.einsum("mn,kmn->kn", weight, np.exp(self._lam[None, :, None] * t[:, None, :]))
+        def node_at(t: np.ndarray) -> np.ndarray:  # t (k, n) or (k, 1) -> (k, n)
+            return settle + np.einsum("mn,kmn->kn", weight, np.exp(self._lam[None, :, None] * t[:, None, :]))
 
         grid = np.concatenate([[0.0], np.geomspace(0.01, horizon, 600)])[:, None]
-        over = case_at(grid) >= limit
+        over = node_at(grid) >= limit
         first = np.where(over.any(axis=0), over.argmax(axis=0), -1)
         out = np.full(t_w.shape, math.inf)
         out[first == 0] = 0.0
@@ -157,8 +163,8 @@ class TwoNode:
             lo, hi = grid[first[k] - 1, 0], grid[first[k], 0]
             for _ in range(30):
                 mid = 0.5 * (lo + hi)
-                hot = case_at(mid[None, :])[0] if k.size == t_w.size else \
-                    (ss_c[k] + np.einsum("mn,mn->n", weight[:, k], np.exp(self._lam[:, None] * mid[None, :])))
+                hot = node_at(mid[None, :])[0] if k.size == t_w.size else \
+                    (settle[k] + np.einsum("mn,mn->n", weight[:, k], np.exp(self._lam[:, None] * mid[None, :])))
                 lo, hi = np.where(hot >= limit[k], lo, mid), np.where(hot >= limit[k], mid, hi)
             out[k] = hi
         return out.reshape(shape)
