@@ -1,10 +1,12 @@
 """Long runs on the twin, faster than real time: heat, charge and what the controller does.
 
 - hold: the paper's climb to 0.1 m, then a hold asked for 30 minutes, the thermal guard on;
-- alarm: the same hold with the guard off, until a servo's alarm shuts it down: the measured
-  time to the limit against the planner's prediction and the observer's forecast;
+- alarm: the paper's robot climbing towards 3 m and holding there with the guard off (the
+  squeeze loop on, as the climb's default), until a servo's alarm shuts it down: the
+  measured time to the limit (ground truth, the twin's case node) against the planner's
+  prediction and the observer's time left, within 15 %; the same for a hold at 0.1 m;
 - climb: a climb asked for 3 m (more than the planner accepts: the Python API does not ask
-  it), the guard on.
+  it), the guard on, at the fixed 1 m/min and at `--speed auto`.
 
 Each prints each servo's case temperature over time (the hottest's curve), the observer's
 error against the twin's winding, the battery voltage and the controller's actions, and
@@ -29,6 +31,8 @@ from helisnake.planner import endurance, plan, plan_grip
 from helisnake.sim.port import simulated
 from helisnake.viz.report import endurance_figure
 
+from tests.endurance.limit_run import SPEED, forecast_at, run_to_the_limit
+
 pytest.importorskip("mujoco")
 
 PHI = math.radians(15.0)
@@ -36,7 +40,7 @@ OUT = Path("build/bench")
 SAMPLE_S = 1.0  # s between the samples the report keeps
 
 
-def fly(height, hold, guard=True, ambient=thermal.DEFAULT_AMBIENT_C):
+def fly(height, hold, guard=True, ambient=thermal.DEFAULT_AMBIENT_C, auto=False):
     robot = default_robot()
     g = plan_grip(robot, plan(robot, PHI, pole_diameter=0.145).helix, Surface())
     rows = []
@@ -44,7 +48,7 @@ def fly(height, hold, guard=True, ambient=thermal.DEFAULT_AMBIENT_C):
     with BridgeClient.open(f"sim://?plant=physics&ambient={ambient:g}", robot, connect=False) as link:
         twin = simulated(link.port).plant
         p = ClimbPlan(0.145, PHI, 1 / 60, height, squeeze=g.squeeze, compliance_slope=g.slope, hold_time=hold,
-                      ambient=ambient)
+                      ambient=ambient, auto_speed=auto)
         # unguarded: no observer, and no health temperature limit to come down at either
         limits = None if guard else HealthLimits(max_temperature=thermal.TEMP_LIMIT_MAX)
         climber = Climber(link, robot, p, limits=limits, grip=g.analysis)
@@ -109,29 +113,43 @@ def test_bench_hold_30_minutes():
     assert np.nanmax(err[holding]) <= 3.0
 
 
-def test_bench_time_to_the_limit_predicted_and_measured():
-    robot, g, result, rows, wall = fly(0.1, 1800.0, guard=False)
-    t, case, wind, err, holding = report("alarm", robot, result, rows, wall)
-    # ground truth: when the hottest case first reached the Temperature Limit (the alarm)
-    over = np.flatnonzero(case.max(axis=1) >= thermal.DEFAULT_TEMP_LIMIT_C)
-    assert over.size, "the unguarded hold should reach the alarm"
-    assert any("overheating" in f.message for f in result.faults)
-    start = next(p.start_s for p in result.phases if p.name == "hold")
-    measured = t[over[0]] - start
-    alarmed = int(np.argmax(case[over[0]]))
-    e = endurance(robot, g.strained, 1 / 60, 0.1)
-    t_f, f = fly.forecast
-    observed = t_f + f.seconds - start
-    print(f"  time to the limit holding at 0.1 m: measured {measured:.0f} s (ground truth, {robot.servo_name(alarmed)}); "
-          f"planner {e.hold_time:.0f} s ({e.hold_time / measured - 1:+.0%}, from the grip analysis' torques: "
-          f"{robot.servo_labels[e.hold_servo]} at {e.hold_load[e.hold_servo]:.0%} of stall); observer's forecast "
-          f"{t_f - start:.0f} s into the hold {observed:.0f} s ({observed / measured - 1:+.0%}, "
-          f"{robot.servo_labels[f.index]})")
+@pytest.mark.parametrize("height", [3.0, 0.1], ids=["3 m", "0.1 m"])
+def test_bench_time_to_the_limit_predicted_and_measured(height):
+    wall = time.perf_counter()
+    run = run_to_the_limit(height, thermal.DEFAULT_AMBIENT_C)
+    wall = time.perf_counter() - wall
+    robot = default_robot()
+    t = np.array([r[0] for r in run.rows])
+    rows = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], ()) for r in run.rows]
+    report(f"alarm-{height:g}m", robot, run.result, rows, wall)
+    e = run.planned
+    assert np.isfinite(run.case_s), "the unguarded run should reach the alarm"
+    where = "climbing" if run.case_s < height / SPEED else f"holding at {height:g} m"
+    print(f"  time to the limit from the climb's start, towards {height:g} m at 1 m/min: measured {run.case_s:.1f} s "
+          f"(plant case node, {robot.servo_name(run.hottest)}, {where}; the plant winding {run.winding_s:.1f} s); "
+          f"planner {e.limit_time:.1f} s ({e.limit_time / run.case_s - 1:+.1%}, the squeeze loop's grip: "
+          f"{robot.servo_labels[e.climb_servo]} at {e.hold_load[e.climb_servo]:.0%} of stall)")
+    errors = []
+    for share in (0.25, 0.5, 0.75):
+        tf, alarm, i = forecast_at(run, share)
+        errors.append(alarm / run.case_s - 1)
+        print(f"  observer's time left at {tf:.0f} s: alarm at {alarm:.1f} s ({errors[-1]:+.1%}, {robot.servo_labels[i]})")
+    assert max(abs(x) for x in errors) <= 0.15
+    if height == 3.0:  # the issue's case: the planner's
+        assert abs(e.limit_time / run.case_s - 1) <= 0.15
+    assert t[-1] > 0
 
 
 def test_bench_climb_3_m():
-    robot, g, result, rows, wall = fly(3.0, 0.5)
-    report("climb", robot, result, rows, wall)
-    print(f"  climbed to {max(r[2] for r in rows):.2f} m of the 3 m asked; the planner's reach "
-          f"{endurance(robot, g.strained, 1 / 60, 3.0).reach:.2f} m")
-    assert not any(r[7] for r in rows)
+    for auto in (False, True):
+        robot, g, result, rows, wall = fly(3.0, 0.5, auto=auto)
+        name = "climb-auto" if auto else "climb"
+        report(name, robot, result, rows, wall)
+        climbs = [p for p in result.phases if p.name == "climb"]
+        top = max(r[2] for r in rows)
+        print(f"  {'--speed auto' if auto else '1 m/min'}: climbed to {top:.2f} m of the 3 m asked in "
+              f"{climbs[-1].end_s - climbs[0].start_s:.0f} s ({'reached' if result.reached else 'turned back'}); "
+              f"the planner's reach at 1 m/min {endurance(robot, g.strained, 1 / 60, 3.0, radius=plan(robot, PHI, pole_diameter=0.145).helix.radius, loop=True).reach:.2f} m")
+        assert not any(r[7] for r in rows)
+        if auto:
+            assert result.reached and top > 2.5

@@ -27,6 +27,7 @@ PHI = math.radians(15.0)
 AMBIENT = 45.0
 LIMIT = 62
 HEIGHT = 0.1
+HOT_W = 8.0  # W a faulty winding makes beyond its torque's I²R
 
 
 def fly(guard: bool = True, hold: float = 240.0):
@@ -88,3 +89,36 @@ def test_without_the_observer_the_servo_shuts_down_on_the_pole():
     assert final.torque_off  # a servo's alarm switched its torque off on the pole
     off = next(t for t in trace if t[3])
     assert off[2] > HEIGHT / 2  # up there, holding, when it did
+
+
+def test_a_hot_servo_with_the_squeeze_loop_comes_down_before_it_shuts_down():
+    """The climb's default (the squeeze loop on) and a fault in one servo: joint 3 pitch's
+    winding takes HOT_W more than its torque makes (a worn gearbox, a shorted turn), which no
+    model knows of; the observer sees it through the case sensor, and the robot is back on
+    the ground before that servo's alarm (ground truth: the twin's height and latches)."""
+    robot = default_robot()
+    g = plan_grip(robot, plan(robot, PHI, pole_diameter=0.145).helix, Surface())
+    hot = robot.servo_labels.index("joint 3 pitch")
+    peak = {"case": -math.inf, "off": False, "height": 0.0}
+    with BridgeClient.open(f"sim://?plant=physics&ambient={AMBIENT:g}", robot, connect=False) as link:
+        twin = simulated(link.port).plant
+        for sid in robot.servo_ids:
+            twin.bus.servo(sid).handle(WRITE, bytes([TEMP_LIMIT, LIMIT]))
+        twin.heat.extra_power[hot] = HOT_W
+        p = ClimbPlan(0.145, PHI, 1 / 60, HEIGHT, squeeze=g.squeeze, compliance_slope=g.slope, hold_time=240.0,
+                      ambient=AMBIENT)
+        climber = Climber(link, robot, p, grip=g.analysis)
+
+        def observe(c):
+            st = twin.state
+            peak["case"] = max(peak["case"], float(st.case_c[hot]))
+            peak["off"] = peak["off"] or bool(st.torque_off)
+            peak["height"] = max(peak["height"], st.height)
+        climber.observer = observe
+        result = climber.run()
+        link.sleep(2.0)
+        final = twin.state
+    assert peak["height"] > HEIGHT / 2  # it was up there
+    assert not peak["off"] and not final.torque_off and peak["case"] < LIMIT
+    assert -0.05 < final.height < 0.02 and abs(final.v_z) < 1e-3 and result.in_hold
+    assert any("joint 3 pitch" in a and "descending now" in a for a in result.thermal_actions)

@@ -31,7 +31,8 @@ host link carries command and telemetry at once), check what arrived, sleep.
   Present Load; on the pole, before a servo's case would reach its Temperature Limit, the
   climber lowers the squeeze to the grip's need with the wheels stopped, then descends while
   it still can (`thermal_actions` says why). A servo over the health temperature limit on
-  the pole descends too: holding there would only heat it on to its alarm.
+  the pole descends too: holding there would only heat it on to its alarm. With
+  `auto_speed` the climb runs at thermal.AutoSpeed's choice, re-chosen as it climbs.
 - Time: `Cycle.t`, the phases and `ClimbResult.start/end` count seconds from the
   start of the run, whatever the link's clock counts from (the wall clock's
   origin is the machine's boot).

@@ -7,7 +7,11 @@ estimated from the measured case and the current: model/thermal.py's two-node mo
 driven by each servo's Present Load (its output duty; a share of stall at the present
 supply) and corrected by each Present Temperature reading. The sensor reads whole °C, so
 a reading moves the model's case only when the model leaves the reading's ±0.5 °C; the
-winding moves with it (the correction is heat the model did not know of).
+winding moves with it (the correction is heat the model did not know of). The corrections
+also teach the observer that heat: a servo whose case keeps rising faster than its load
+explains (a worn gearbox, a shorted turn, a blocked vent) gets an extra winding power,
+integrated from its corrections (each °C of correction adds the heat capacity's worth over
+BIAS_TIME_S), never below 0: so its forecasts see the fault coming.
 
 The time left is the model run forward at the present loads until a case reaches the
 limit. The present load, for a forecast, is each servo's measured load as a running root
@@ -31,6 +35,7 @@ from helisnake.model import climb_speed, thermal
 from helisnake.model.robot import Robot
 
 QUANTUM = 0.5  # °C, half the sensor's resolution
+BIAS_TIME_S = 20.0  # s over which the corrections teach the observer a heat it does not model
 LOAD_WINDOW_S = 10.0  # s, the time constant of the forecast's mean square load (40 readings a servo)
 
 
@@ -58,6 +63,7 @@ class ThermalObserver:
         self.case = np.full(n, math.nan)
         self.load = np.zeros(n)  # share of the model's stall, as of the last reading
         self.load_ms = np.zeros(n)  # its running mean square (LOAD_WINDOW_S), for forecasts
+        self.extra_power = np.zeros(n)  # W the case readings show beyond the loads' heat
         self.supply = np.full(n, thermal.MODEL_SUPPLY_V)
         self._t = np.full(n, math.nan)
         self._plan_ambient = ambient
@@ -83,6 +89,8 @@ class ThermalObserver:
             shift = min(max(self.case[index], low), high) - self.case[index]
             self.case[index] += shift
             self.winding[index] += shift
+            heat = self.model.params.c_w + self.model.params.c_c  # J/K the shift moved
+            self.extra_power[index] = max(0.0, self.extra_power[index] + shift * heat / BIAS_TIME_S)
         self._t[index] = t
         self.supply[index] = supply_v if math.isfinite(supply_v) and supply_v > 0 else self.supply[index]
         self.load[index] = abs(duty) * self.supply[index] / thermal.MODEL_SUPPLY_V
@@ -93,7 +101,7 @@ class ThermalObserver:
         dt = t - self._t[index]
         if dt > 0:
             w, c = self.model.advance(self.winding[index], self.case[index],
-                                      thermal.winding_power(self.load[index]),
+                                      thermal.winding_power(self.load[index]) + self.extra_power[index],
                                       thermal.case_power(self.supply[index]), self.ambient, dt)
             self.winding[index], self.case[index] = float(np.ravel(w)[0]), float(np.ravel(c)[0])
             self._t[index] = t
@@ -103,7 +111,7 @@ class ThermalObserver:
         known = ~np.isnan(self._t)
         dt = np.where(known, np.maximum(t - np.nan_to_num(self._t), 0.0), 0.0)
         w, c = self.model.advance(np.nan_to_num(self.winding), np.nan_to_num(self.case),
-                                  thermal.winding_power(self.load), thermal.case_power(self.supply),
+                                  thermal.winding_power(self.load) + self.extra_power, thermal.case_power(self.supply),
                                   self.ambient, dt)
         return np.where(known, w, math.nan), np.where(known, c, math.nan)
 
@@ -121,7 +129,7 @@ class ThermalObserver:
             return Forecast(-1, math.inf, math.nan, math.nan)
         load = self.present_load() * load_scale
         left = self.model.time_to(np.where(known, w, self.ambient), np.where(known, c, self.ambient),
-                                  thermal.winding_power(load), thermal.case_power(self.supply),
+                                  thermal.winding_power(load) + self.extra_power, thermal.case_power(self.supply),
                                   self.ambient, self.limit - margin, node=node)
         left = np.where(known, left, math.inf)
         i = int(np.argmin(left))
