@@ -120,8 +120,7 @@ def test_bench_time_to_the_limit_predicted_and_measured(height):
     wall = time.perf_counter() - wall
     robot = default_robot()
     t = np.array([r[0] for r in run.rows])
-    rows = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], ()) for r in run.rows]
-    report(f"alarm-{height:g}m", robot, run.result, rows, wall)
+    report(f"alarm-{height:g}m", robot, run.result, run.rows, wall)
     e = run.planned
     assert np.isfinite(run.case_s), "the unguarded run should reach the alarm"
     where = "climbing" if run.case_s < height / SPEED else f"holding at {height:g} m"

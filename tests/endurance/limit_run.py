@@ -35,7 +35,7 @@ class LimitRun:
     hottest: int  # table index of the servo whose case crossed first
     forecasts: list[tuple[float, float, int]]  # (s from the climb's start, forecast alarm s from it, servo)
     faults: list[str]
-    rows: list[tuple]  # (t, phase, height, case (n,), winding (n,), observer winding (n,), supply V)
+    rows: list[tuple]  # (t, phase, height, case (n,), winding (n,), observer winding (n,), supply V, shut down)
     result: object
 
 
@@ -65,7 +65,7 @@ def run_to_the_limit(height: float, ambient: float, hold: float = 1800.0) -> Lim
             last[0] = c.t
             now = link.clock.now()
             w, _ = climber.thermal.estimates(now)
-            rows.append((c.t, c.phase, st.height, st.case_c.copy(), st.winding_c.copy(), w, st.supply_v))
+            rows.append((c.t, c.phase, st.height, st.case_c.copy(), st.winding_c.copy(), w, st.supply_v, st.torque_off))
             if c.phase in ("climb", "hold") and "case" not in crossed:
                 f = climber.thermal.forecast(now)
                 forecasts.append((c.t, c.t + f.seconds, f.index))
