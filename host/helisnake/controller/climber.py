@@ -549,7 +549,7 @@ class Climber:
     @staticmethod
     def _ramped(start: float, end: float, t: float, ramp: float) -> float:
         """The wheel speed t s into a ramp from `start` to `end` (raised cosine)."""
-        return end if start == end else start + (end - start) * _ramp(t, ramp)
+        return end if start == end or t >= ramp else start + (end - start) * _ramp(t, ramp)
 
     def _auto_speed(self, auto: AutoSpeed, choice: SpeedChoice | None = None) -> float:
         """--speed auto: the speed chosen now (or `choice`), said in the thermal actions."""
