@@ -53,6 +53,7 @@ def climb(auto: bool, limit: int = 80):
             peak["height"] = max(peak["height"], st.height)
         climber.observer = observe
         result = climber.run()
+        peak["final"] = twin.state.height
     climbs = [ph for ph in result.phases if ph.name == "climb"]  # a pause splits it in two
     return result, climbs[-1].end_s - climbs[0].start_s, peak
 
@@ -79,6 +80,8 @@ def test_auto_is_faster_to_the_top_with_no_limit_crossed(both):
 def test_at_a_low_limit_auto_gets_to_the_top_where_the_fixed_speed_turns_back(low_limit):
     (fixed, _, p_fixed), (auto, _, p_auto) = low_limit
     assert not fixed.reached and any("descending now" in a for a in fixed.thermal_actions)
+    # and it came back down: the wound-up coil's drag on the way (the wheels' carry) does not stop it
+    assert not fixed.faults and fixed.in_hold and abs(p_fixed["final"]) < 0.05
     assert auto.reached and not auto.faults and p_auto["height"] > 0.8 * HEIGHT
     for p in (p_fixed, p_auto):
         assert not p["off"] and p["case"] < LOW_LIMIT

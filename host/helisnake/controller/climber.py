@@ -755,7 +755,8 @@ class Climber:
             fault = None
         if fault is None:
             fault = self.monitor.check(now, self._phase, self.link.servos, self.odometry, self.goal)
-            if fault is not None and fault.kind == FaultKind.DEFORMING and self._coming_down_for_heat():
+            if fault is not None and fault.kind in (FaultKind.DEFORMING, FaultKind.SLIPPING) and \
+                    self._coming_down_for_heat():
                 self._note(fault)  # holding would heat it on to the alarm
                 fault = None
         height_fault = self._height_check(now)
@@ -829,8 +830,10 @@ class Climber:
 
     def _coming_down_for_heat(self) -> bool:
         """Descending because a servo runs hot: a load above the threshold (without a servo
-        error) or a deforming coil does not stop it, since holding would heat it on to its
-        alarm; the descent winds the coil up as the climb does (sim/physics/README.md)."""
+        error), a deforming coil or wheels that carry less than the weight (the wound-up coil
+        drags on the pole as the wheels drive it down) do not stop it, since holding would heat
+        it on to its alarm; the descent winds the coil up as the climb does
+        (sim/physics/README.md). A slide the height sensor measures still stops it."""
         return self._phase == PhaseName.DESCEND and self._turn_back is not None
 
     def _note(self, fault: Fault) -> None:
