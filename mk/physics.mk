@@ -1,8 +1,8 @@
 # The twin: MuJoCo rigid-body plant behind sim://?plant=physics. Its bench measures
 # the paper's climb in the plant, the 30 s hold and the real-time factor; demo-twin-check makes
-# `make demo` fail when the plant's climb speed is off the commanded speed by more than 10 %.
+# `make demo` fail when the plant's climb speed is off the commanded speed by more than 5 % (issue 16).
 BENCH_TARGETS += bench-twin
-DEMO_SPEED_TOLERANCE ?= 0.10
+DEMO_SPEED_TOLERANCE ?= 0.05
 .PHONY: bench-twin demo-twin-check
 bench-twin: setup
 	$(PY) -m pytest bench/test_bench_twin.py -q -s -p no:cacheprovider -o timeout=900

@@ -119,7 +119,8 @@ def test_plan_json_carries_it(capsys):
 def test_climb_refused_up_front_when_it_cannot_come_back_down(capsys, paper, loop):
     robot, g, radius = paper
     reach = endurance(robot, g.strained, 1 / 60, 0.0, radius=radius, loop=loop).best_reach
-    code, out, err = run(capsys, "climb", "--height", f"{reach * 1.2:.2f}", *([] if loop else ["--open-loop-grip"]))
+    code, out, err = run(capsys, "climb", "--pole-diameter", "0.145", "--height", f"{reach * 1.2:.2f}",
+                         *([] if loop else ["--open-loop-grip"]))
     assert code != 0 and err.count("\n") == 1 and "Traceback" not in err
     assert "--height" in err and "joint 3 pitch (id 8)" in err and f"at most {reach:.2f} m" in err
     assert "height" not in out  # refused before anything moved

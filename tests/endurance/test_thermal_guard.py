@@ -26,7 +26,7 @@ pytest.importorskip("mujoco")
 PHI = math.radians(15.0)
 AMBIENT = 45.0
 LIMIT = 62
-HEIGHT = 0.1
+HEIGHT = 0.06  # below the 0.075 m where this open-loop squeeze overloads a roll joint at the maker's rating
 HOT_W = 8.0  # W a faulty winding makes beyond its torque's I²R
 
 
@@ -85,12 +85,10 @@ def test_the_robot_is_back_on_the_ground_before_any_shutdown(guarded):
 
 
 def test_without_the_observer_the_servo_shuts_down_on_the_pole():
-    # half as high: rated at the maker's 18.5 V the joints have 10 % less headroom, and this
-    # open-loop squeeze overloads a roll joint 0.075 m up (sim/physics/README.md)
-    _, trace, final = fly(guard=False, hold=240.0, height=HEIGHT / 2)
+    _, trace, final = fly(guard=False, hold=240.0)
     assert final.torque_off  # a servo's alarm switched its torque off on the pole
     off = next(t for t in trace if t[3])
-    assert off[2] > HEIGHT / 4  # up there, holding, when it did
+    assert off[2] > HEIGHT / 2  # up there, holding, when it did
 
 
 
