@@ -25,7 +25,7 @@ from helisnake.protocol.spec import RETURN_DELAY_SETUP, TelemetryFlags  # noqa: 
 from helisnake.sim import servo as sv  # noqa: E402
 from helisnake.sim.bus import default_bus  # noqa: E402
 from helisnake.sim.simavr_board import SimavrBoard  # noqa: E402
-from simhost import JOINT_IDS, WHEEL_IDS, Host  # noqa: E402
+from simhost import Host  # noqa: E402
 
 WORDS = 1 << 16  # the ATmega128's 128 KB of flash
 
@@ -91,12 +91,7 @@ def elf_for(host_baud: int) -> Path:
 
 
 def run_sweep(board: SimavrBoard, host: Host, period_ms: int, start) -> int:
-    host.send("CONFIG", bus_baud=1, watchdog_ms=250, telemetry_mask=(1 << 25) - 1,
-              telemetry_period_ms=period_ms, joint_speed=100, n_joints=18, n_wheels=7,
-              return_delay=RETURN_DELAY_SETUP, ids=JOINT_IDS + WHEEL_IDS)
-    host.wait_for("ACK")
-    board.run_for(0.05)
-    host.take("TELEMETRY")
+    host.stream_all(period_ms)
     start()
     for k in range(20):
         host.send("DRIVE", speed=100 + k % 50)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from helisnake.protocol import codec as protocol
 from helisnake.protocol import spec as protocol_spec
+from helisnake.protocol.spec import RETURN_DELAY_SETUP
 from helisnake.sim.simavr_board import SimavrBoard
 
 JOINT_IDS = list(range(1, 19))
@@ -59,6 +60,16 @@ class Host:
         self.send("SAVE_CONFIG")
         self.wait_for("ACK")
         self.board.run_for(0.1)
+
+    def stream_all(self, period_ms: int) -> None:
+        """Telemetry of all 25 servos every `period_ms`, the servos' return delay as `helisnake
+        servo` sets them up; the first (partial) round's frames dropped."""
+        self.send("CONFIG", bus_baud=1, watchdog_ms=250, telemetry_mask=(1 << 25) - 1,
+                  telemetry_period_ms=period_ms, joint_speed=100, n_joints=18, n_wheels=7,
+                  return_delay=RETURN_DELAY_SETUP, ids=JOINT_IDS + WHEEL_IDS)
+        self.wait_for("ACK")
+        self.board.run_for(0.05)
+        self.take("TELEMETRY")
 
 
 def split_packets(data: bytes) -> list[bytes]:

@@ -36,12 +36,7 @@ def stream(elf: Path, host_baud: int, period_ms: int, seconds: float = 0.5) -> d
         board.run_for(0.005)
         host = Host(board)
         host.hello()
-        host.send("CONFIG", bus_baud=1, watchdog_ms=250, telemetry_mask=(1 << 25) - 1,
-                  telemetry_period_ms=period_ms, joint_speed=100, n_joints=18, n_wheels=7,
-                  return_delay=RETURN_DELAY_SETUP, ids=JOINT_IDS + WHEEL_IDS)
-        host.wait_for("ACK")
-        board.run_for(0.05)
-        host.take("TELEMETRY")
+        host.stream_all(period_ms)
         t0, first, busy0 = board.cycle, len(board.bus_tx), board.busy_cycles()
         for k in range(int(seconds * 100)):
             host.send("DRIVE", speed=100 + k % 50)
