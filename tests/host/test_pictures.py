@@ -51,7 +51,7 @@ def test_plot_warns_when_the_coil_makes_under_one_turn(tmp_path, capsys):
 def run_files(tmp_path_factory):
     d = tmp_path_factory.mktemp("run")
     log, summary = d / "climb.csv", d / "climb.json"
-    assert main(["climb", "--height", "0.05", "--squeeze", "0.002", "--log", str(log),
+    assert main(["climb", "--pole-diameter", "0.145", "--height", "0.05", "--squeeze", "0.002", "--log", str(log),
                  "--summary-json", str(summary)]) == 0
     return log, summary
 

@@ -33,7 +33,10 @@ NAMES = [f"joint_{j}_{a}" for j in range(1, 7) for a in ("roll", "pitch", "yaw")
 
 
 def climb(tmp_path: Path, url: str, height: float) -> tuple[int, Path]:
-    rc = main(["climb", "--port", url, "--height", str(height), "--log", str(tmp_path / "c.csv"),
+    # the pole given: left out, it is felt, and the recording would draw the wrap's provisional
+    # pole (issue 16: not yet the measured one)
+    rc = main(["climb", "--port", url, "--pole-diameter", "0.145", "--height", str(height),
+               "--log", str(tmp_path / "c.csv"),
                "--record", str(tmp_path / "c.mcap"), "--summary-json", str(tmp_path / "s.json")])
     return rc, tmp_path
 
