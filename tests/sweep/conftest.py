@@ -4,6 +4,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import subprocess
 import sys
 import time
@@ -13,6 +14,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 VENV_BIN = Path(sys.executable).parent
+WORKER_CONFIG = REPO / "examples" / "sweeps" / "dask-worker.yaml"  # as docs/sweep.md starts workers
 
 TINY = """
 [sweep]
@@ -73,7 +75,8 @@ def comparable(row: dict) -> dict:
 @contextlib.contextmanager
 def dask_cluster(tmp_path: Path, n: int = 2):
     """A scheduler and n single-threaded workers, each its own process (no nanny to revive
-    a killed one). Yields (address, [worker processes])."""
+    a killed one), with the workers' settings the docs give. Yields (address, [worker
+    processes])."""
     info = tmp_path / "scheduler.json"
     procs = [subprocess.Popen([str(VENV_BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
                                "--no-dashboard", "--scheduler-file", str(info)],
@@ -84,9 +87,10 @@ def dask_cluster(tmp_path: Path, n: int = 2):
             assert time.monotonic() < end, "the scheduler did not start"
             time.sleep(0.2)
         address = json.loads(info.read_text())["address"]
+        env = dict(os.environ, DASK_CONFIG=str(WORKER_CONFIG))
         workers = [subprocess.Popen([str(VENV_BIN / "dask"), "worker", address, "--nthreads", "1",
                                      "--no-nanny", "--no-dashboard", "--name", f"w{i}"],
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO, env=env)
                    for i in range(n)]
         procs += workers
         from distributed import Client

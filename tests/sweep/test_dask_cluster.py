@@ -40,3 +40,31 @@ def test_killed_dask_worker_loses_no_case_and_rows_equal_the_local_runs(tiny, tm
     assert by_key == {r["key"]: comparable(r) for r in dask_rows}
     # the sweep is about something: both outcomes of the planner, and the twin disagreeing with none
     assert {r["planner_go"] for r in dask_rows} == {True, False}
+
+
+
+def _flat(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in tree.items():
+        out.update(_flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
+def test_the_worker_settings_are_dask_settings_and_reach_the_workers(cluster):
+    """A misspelt key in examples/sweeps/dask-worker.yaml would be ignored by Dask without a
+    word: each must be one of distributed's own settings, changed, and a worker started as
+    the docs say must run with it."""
+    import distributed
+    import yaml
+    from distributed import Client
+
+    from tests.sweep.conftest import WORKER_CONFIG
+
+    ours = _flat(yaml.safe_load(WORKER_CONFIG.read_text()))
+    defaults = _flat(yaml.safe_load((Path(distributed.__file__).parent / "distributed.yaml").read_text()))
+    assert ours and set(ours) <= set(defaults), set(ours) - set(defaults)
+    assert all(ours[k] != defaults[k] for k in ours), "a setting that changes nothing"
+    address, _ = cluster
+    with Client(address) as c:
+        seen = c.run(lambda keys: {k: __import__("dask").config.get(k) for k in keys}, list(ours))
+    assert list(seen.values()) == [ours, ours]  # both workers
