@@ -24,9 +24,13 @@ FW_VERSION_PATCH ?=
 # The chip, named to the compiler once (core-check builds the core for it too).
 FW_MCU := -mmcu=atmega128
 
+# r2-r5 belong to the hand-written UART interrupt handlers (firmware/avr/isr_asm.h):
+# no C code of the image may use them, so every object is compiled with these.
+HS_ISR_FIXED := -ffixed-r2 -ffixed-r3 -ffixed-r4 -ffixed-r5
+
 FW_SRCS := $(sort $(wildcard firmware/core/*.c)) $(sort $(wildcard firmware/avr/*.c))
 FW_OBJS := $(patsubst firmware/%.c,$(FW_BUILD)/obj/%.o,$(FW_SRCS))
-FW_CFLAGS := $(FW_MCU) -DF_CPU=16000000UL -DHS_HOST_BAUD=$(HOST_BAUD)UL \
+FW_CFLAGS := $(FW_MCU) $(HS_ISR_FIXED) -DF_CPU=16000000UL -DHS_HOST_BAUD=$(HOST_BAUD)UL \
   $(if $(filter 1,$(HOST_BAUD_INEXACT)),-DHS_HOST_BAUD_INEXACT_OK) \
   -Os -std=c99 -Wall -Wextra -Werror -ffunction-sections -fdata-sections \
   -fstack-usage -MMD -MP -Ifirmware/core -Ifirmware/avr -Ifirmware/boot \
@@ -42,7 +46,8 @@ FW_SRAM_TOTAL := 4096
 .PHONY: firmware size flash fuses
 firmware: $(FW_ELF) $(FW_HEX)
 
-$(FW_BUILD)/obj/%.o: firmware/%.c
+# mk/firmware.mk too: a flag changed here (HS_ISR_FIXED above all) rebuilds every object
+$(FW_BUILD)/obj/%.o: firmware/%.c mk/firmware.mk
 	@mkdir -p $(@D)
 	$(AVR_CC) $(FW_CFLAGS) -c $< -o $@
 

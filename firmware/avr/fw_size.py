@@ -14,6 +14,11 @@ case is the deepest path from main, plus the deepest interrupt handler (its
 entry pushes a 2-byte PC): handlers do not nest, since none re-enables
 interrupts. Recursion or an indirect call (icall/ijmp) makes the figure
 unbounded, and this script then fails rather than print a guess.
+
+Registers r2-r5 belong to the hand-written UART interrupt handlers
+(firmware/avr/isr_asm.h: the image is compiled with -ffixed-r2 ... -ffixed-r5):
+the script also fails if any code but an interrupt handler names one of them,
+library code linked in included.
 """
 import argparse
 import collections
@@ -25,6 +30,7 @@ import sys
 FUNC_RE = re.compile(r"^([0-9a-f]+) <([^>]+)>:$")
 INSN_RE = re.compile(r"^\s*([0-9a-f]+):\s+(?:[0-9a-f]{2} )+\s*(\S+)\s*(.*)$")
 TARGET_RE = re.compile(r";\s*0x([0-9a-f]+) <([^>+]+)(\+0x[0-9a-f]+)?>")
+FIXED_RE = re.compile(r"\br[2-5]\b")
 CALLS = {"call", "rcall"}
 JUMPS = {"jmp", "rjmp"}
 
@@ -52,11 +58,13 @@ def frames_from_su(su_dir: pathlib.Path) -> dict[str, int]:
 
 
 def call_graph(objdump: str, elf: str):
-    """Per function: callees with the bytes the call itself pushes, own stack bytes seen, indirect calls."""
+    """Per function: callees with the bytes the call itself pushes, own stack bytes seen, indirect
+    calls; and the functions that name r2-r5."""
     out = subprocess.run([objdump, "-d", elf], check=True, capture_output=True, text=True).stdout
     edges = collections.defaultdict(set)
     pushes = collections.Counter()
     indirect = set()
+    fixed = set()
     func = None
     prologue = False  # between `in r28, 0x3d` (SPL) and `out 0x3d, r28`
     for line in out.splitlines():
@@ -71,6 +79,8 @@ def call_graph(objdump: str, elf: str):
         if not m or func is None:
             continue
         op, args = m.group(2), m.group(3)
+        if FIXED_RE.search(args.split(";")[0]):
+            fixed.add(func)
         if op == "push":
             pushes[func] += 1
         elif op == "in" and args.startswith("r28, 0x3d"):
@@ -93,7 +103,7 @@ def call_graph(objdump: str, elf: str):
                     pushes[func] += 2  # `rcall .+0` reserves two stack bytes
                 continue
             edges[func].add((target, 2 if op in CALLS else 0))
-    return edges, pushes, indirect
+    return edges, pushes, indirect, fixed
 
 
 def worst_stack(root, edges, own, indirect):
@@ -129,7 +139,7 @@ def main() -> int:
     sram = s.get(".data", 0) + s.get(".bss", 0) + s.get(".noinit", 0)
 
     frames = frames_from_su(a.su_dir)
-    edges, pushes, indirect = call_graph(a.objdump, a.elf)
+    edges, pushes, indirect, fixed = call_graph(a.objdump, a.elf)
 
     def own(f):
         return max(frames.get(f, 2) - 2, pushes[f])
@@ -144,10 +154,13 @@ def main() -> int:
     print(f"static SRAM  {sram:6d} B of {a.sram_max} budget  (.data + .bss + .noinit)")
     print(f"stack        {stack:6d} B worst case  (main {main_stack} + ISR {worst_isr} {isr_stacks.get(worst_isr, 0)}; .su + call graph)")
     print(f"SRAM free    {a.sram_total - sram - stack:6d} B of {a.sram_total} after static SRAM and worst-case stack")
+    strays = sorted(f for f in fixed if f not in isrs)
+    print(f"r2-r5        only in {', '.join(sorted(fixed)) or 'nothing'}" if not strays else
+          f"r2-r5        ALSO USED BY {', '.join(strays)}: the UART handlers' registers (isr_asm.h)")
     ok = flash <= a.flash_max and sram <= a.sram_max and sram + stack <= a.sram_total
     if not ok:
         print("size: OVER BUDGET", file=sys.stderr)
-    return 0 if ok else 1
+    return 0 if ok and not strays else 1
 
 
 if __name__ == "__main__":

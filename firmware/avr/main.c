@@ -3,7 +3,6 @@
  * and sleeps when a whole pass found nothing to do. Nothing reaches the bus
  * until the core has something to send, i.e. until the host commands it. */
 #include <avr/interrupt.h>
-#include <string.h>
 #include <avr/wdt.h>
 
 #include "bootloader.h"
@@ -55,11 +54,19 @@ static __attribute__((noinline)) bool pump_host_rx(void)
          * always pending, and host bytes must not wait behind it for ever */
         if (idle_event && !first)
             return true; /* bytes left: the loop must come round without sleeping */
+        uart_host_rx_wake_head = (uint8_t)(uart_host_rx_tail + n + HS_HOST_RX_WAKE_BYTES);
         uint8_t k = hs_bridge_host_rx_buf(&bridge, bytes, n);
         bool delimiter = bytes[k - 1u] == HS_FRAME_DELIMITER;
         uart_host_rx_consume(k);
         if (delimiter)
             return true;
+        /* Fewer than a wake's worth came meanwhile: sleep until the receiver
+         * wakes the loop for them (at wake_head, set above), rather than chase
+         * the line a byte or two a call (an UPDATE at 1 Mbit/s took 14 calls
+         * for its 60 bytes, each paying the decoder's entry;
+         * firmware/sim/profile.py). */
+        if ((uint8_t)(uart_host_rx_head - uart_host_rx_tail) < HS_HOST_RX_WAKE_BYTES)
+            return false;
     }
 }
 
@@ -142,13 +149,10 @@ static inline __attribute__((always_inline)) void start(const hs_bus_xfer_t *x, 
  * TELEMETRY off the path between one reply and the next request, which sets
  * the sweep's pace. Only at the bauds whose guard is waited out in place. True
  * when it turned the bus round. */
-#define READ_REPLY_MAX 16u /* a telemetry READ's reply is 14 bytes */
 static __attribute__((noinline)) bool turn_ahead(const uint8_t *bytes, uint8_t n)
 {
     uint8_t ubrr = uart_bus_baud();
     if (ubrr > GUARD_SPIN_MAX_UBRR)
-        return false;
-    if (bus_reply_len > READ_REPLY_MAX)
         return false;
     const hs_bus_xfer_t *ahead = hs_bridge_bus_ahead(&bridge, bytes, n);
     if (!ahead || ahead->baud != ubrr)
@@ -159,15 +163,16 @@ static __attribute__((noinline)) bool turn_ahead(const uint8_t *bytes, uint8_t n
     while (uart_bus_idle_counts() <= guard)
         if (bus_timer_expired)
             return false;
-    /* The reply is taken out of the ring first, so the ring is empty when the
-     * next READ starts and its reply lies in one run again (uart_bus_send). */
-    uint8_t reply[READ_REPLY_MAX];
-    uint8_t len = bus_reply_len; /* the READ's, whole in bytes[] (hs_bridge_bus_ahead) */
-    memcpy(reply, bytes, len);
-    uart_bus_rx_consume(len);
+    /* The reply's slots are handed back first, so the ring is empty when the
+     * next READ starts and its reply lies in one run again (uart_bus_send
+     * restarts it at 0). The reply is read in place after the start, not
+     * copied out: from uart_bus_send() on, DE is on and the receive interrupt
+     * stores nothing (uart_bus.c), and it stays on for the whole 8-byte
+     * request (80 us at 1 Mbit/s), long after the take below. */
+    uart_bus_rx_consume(bus_reply_len); /* the READ's, whole in bytes[] (hs_bridge_bus_ahead) */
     bus_timer_stop();
     start(ahead, ahead->len);
-    hs_bridge_bus_take_ahead(&bridge, reply);
+    hs_bridge_bus_take_ahead(&bridge, bytes);
     uint8_t ready;
     const hs_bus_xfer_t *x = hs_bridge_bus_begin(&bridge, &ready);
     if (x != &bridge.xfer || x->bytes != ahead->bytes) { /* not what the core promised: never seen */

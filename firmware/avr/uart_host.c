@@ -50,6 +50,7 @@
 #endif
 uint8_t uart_host_rx_buf[RX_SIZE];
 volatile uint8_t uart_host_rx_head, uart_host_rx_tail;
+volatile uint8_t uart_host_rx_wake_head = HS_HOST_RX_WAKE_BYTES;
 #define rx_buf uart_host_rx_buf
 #define rx_head uart_host_rx_head
 #define rx_tail uart_host_rx_tail
@@ -62,45 +63,45 @@ static volatile uint8_t tx_head, tx_tail;
 
 /* USART0_RX_vect, one interrupt per host byte (up to 90 000 a second at
  * 1 Mbps), written out like the bus UDRE handler (uart_bus.c says why it is an
- * asm statement): about 55 cycles where the compiler's took 85. It wakes the
- * loop for a delimiter (a frame may be complete) or once HS_HOST_RX_WAKE_BYTES
- * wait (config.h), so that the decoder takes runs of bytes. In C:
+ * asm statement): about 40 cycles where the compiler's took 85. It wakes the
+ * loop for a delimiter (a frame may be complete) or for the byte at
+ * uart_host_rx_wake_head (uart_host.h), so that the decoder takes runs of
+ * bytes. In C:
  *     BUSY on; status = UCSR0A; c = UDR0;  // flags first: they belong to c
  *     if (status & (1 << DOR0)) rx_overruns++;
  *     if (rx_head - rx_tail == RX_SIZE) { rx_overruns++; idle_woken = 1; return; }
  *     rx_buf[rx_head & (RX_SIZE - 1)] = c; rx_head++;
- *     if (c == 0 || rx_head - rx_tail >= HS_HOST_RX_WAKE_BYTES) idle_woken = 1; */
+ *     if (c == 0 || (int8_t)(rx_head - uart_host_rx_wake_head) >= 0) idle_woken = 1; */
 __attribute__((used)) static void rx_isr_text(void)
 {
     __asm__ __volatile__(
         ISR_VECTOR(HS_HOST_RX_VECTOR)
         ISR_SAVE
-        "in r25, %[ucsra]\n\t"
-        "in r24, %[udr]\n\t"
-        "sbrc r25, %[dor]\n\t"
+        "in r30, %[ucsra]\n\t"
+        "in r3, %[udr]\n\t"
+        "sbrc r30, %[dor]\n\t"
         "rjmp 3f\n"
         "1:\tlds r30, %[head]\n\t"
-        "lds r25, %[tail]\n\t"
-        "mov r31, r30\n\t"
-        "sub r31, r25\n\t"
-        "cpi r31, %[size]\n\t"
+        "lds r31, %[tail]\n\t"
+        "sub r31, r30\n\t" /* tail - head: -size when full */
+        "cpi r31, lo8(-(%[size]))\n\t"
         "breq 4f\n\t"
-        "mov r25, r30\n\t"
+        "mov r31, r30\n\t" /* head published first: nothing runs before the byte is in */
+        "inc r31\n\t"
+        "sts %[head], r31\n\t"
         "andi r30, %[mask]\n\t"
         "ldi r31, 0\n\t"
         "subi r30, lo8(-(%[buf]))\n\t"
         "sbci r31, hi8(-(%[buf]))\n\t"
-        "st Z, r24\n\t"
-        "inc r25\n\t"
-        "sts %[head], r25\n\t"
-        "tst r24\n\t" /* a delimiter wakes the loop */
+        "st Z, r3\n\t"
+        "tst r3\n\t" /* a delimiter wakes the loop */
         "breq 5f\n\t"
-        "lds r24, %[tail]\n\t" /* ... and so do HS_HOST_RX_WAKE_BYTES waiting */
-        "sub r25, r24\n\t"
-        "cpi r25, %[wake]\n\t"
-        "brlo 2f\n"
-        "5:\tldi r24, 1\n\t"
-        "sts %[woken], r24\n"
+        "lds r30, %[head]\n\t" /* ... and so does the byte at wake_head, or past it */
+        "lds r31, %[wake_head]\n\t"
+        "sub r30, r31\n\t"
+        "brmi 2f\n"
+        "5:\tldi r30, 1\n\t"
+        "sts %[woken], r30\n"
         "2:\t" ISR_RESTORE
         "3:\tlds r30, %[ovr]\n\t" /* hardware overrun: count it, keep the byte */
         "inc r30\n\t"
@@ -115,7 +116,7 @@ __attribute__((used)) static void rx_isr_text(void)
         : [busy_io] "I"(_SFR_IO_ADDR(HS_BUSY_PORT)), [busy_bit] "I"(HS_BUSY_BIT), [woken] "i"(&idle_woken),
           [ucsra] "I"(_SFR_IO_ADDR(UCSR0A)), [udr] "I"(_SFR_IO_ADDR(UDR0)), [dor] "I"(DOR0),
           [head] "i"(&rx_head), [tail] "i"(&rx_tail), [ovr] "i"(&rx_overruns), [buf] "i"(rx_buf),
-          [size] "M"(RX_SIZE), [mask] "M"(RX_SIZE - 1u), [wake] "M"(HS_HOST_RX_WAKE_BYTES));
+          [size] "M"(RX_SIZE), [mask] "M"(RX_SIZE - 1u), [wake_head] "i"(&uart_host_rx_wake_head));
 }
 
 /* USART0_UDRE_vect, one interrupt per byte to the host (a TELEMETRY stream
@@ -133,25 +134,35 @@ __attribute__((used)) static void udre_isr_text(void)
     __asm__ __volatile__(
         ISR_VECTOR(HS_HOST_UDRE_VECTOR)
         ISR_SAVE
-        "lds r25, %[tail]\n\t"
-        "lds r24, %[head]\n\t"
-        "sub r24, r25\n\t"
+        "lds r3, %[tail]\n\t"
+        "lds r30, %[head]\n\t"
+        "sub r30, r3\n\t" /* left */
         "breq 2f\n\t"
-        "mov r30, r25\n\t"
+        "cpi r30, %[quarter]\n\t" /* decided now; the branches each send the byte */
+        "breq 5f\n\t"
+        "mov r30, r3\n\t"
         "andi r30, %[mask]\n\t"
         "ldi r31, 0\n\t"
         "subi r30, lo8(-(%[buf]))\n\t"
         "sbci r31, hi8(-(%[buf]))\n\t"
         "ld r30, Z\n\t"
         "out %[udr], r30\n\t"
-        "inc r25\n\t"
-        "sts %[tail], r25\n\t"
-        "cpi r24, %[quarter]\n\t"
-        "brne 3f\n"
-        "1:\tldi r24, 1\n\t"
-        "sts %[woken], r24\n\t"
-        "sts %[event], r24\n"
+        "inc r3\n\t"
+        "sts %[tail], r3\n"
         "3:\t" ISR_RESTORE
+        "5:\tmov r30, r3\n\t" /* the same, then wake: a quarter left */
+        "andi r30, %[mask]\n\t"
+        "ldi r31, 0\n\t"
+        "subi r30, lo8(-(%[buf]))\n\t"
+        "sbci r31, hi8(-(%[buf]))\n\t"
+        "ld r30, Z\n\t"
+        "out %[udr], r30\n\t"
+        "inc r3\n\t"
+        "sts %[tail], r3\n"
+        "1:\tldi r30, 1\n\t"
+        "sts %[woken], r30\n\t"
+        "sts %[event], r30\n\t"
+        "rjmp 3b\n"
         "2:\tcbi %[ucsrb], %[udrie]\n\t" /* empty: transmitter idle, loop refills */
         "rjmp 1b\n\t"
         ".popsection"

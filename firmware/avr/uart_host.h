@@ -14,6 +14,12 @@ void uart_host_init(void);
 /* The receive ring (uart_ring.h), written by the RX interrupt. */
 extern uint8_t uart_host_rx_buf[HS_HOST_RX_RING];
 extern volatile uint8_t uart_host_rx_head, uart_host_rx_tail;
+/* The receiver wakes the main loop for a delimiter, or when rx_head reaches
+ * this (or passes it, within 127): the loop sets it HS_HOST_RX_WAKE_BYTES
+ * (config.h) beyond the bytes it takes, so bytes that come while it decodes
+ * do not wake it again before a run's worth waits. One byte: its store is
+ * atomic. */
+extern volatile uint8_t uart_host_rx_wake_head;
 /* Received bytes in place: *bytes points at the oldest; returns how many
  * follow it contiguously (the ring may hold more past its end). */
 static inline uint8_t uart_host_rx_peek(const uint8_t **bytes)

@@ -353,16 +353,23 @@ bool hs_bridge_bus_rx(hs_bridge_t *b, uint8_t byte)
 /* The whole reply of a READ in one run, the common case: checked in one pass
  * (header, id, length, checksum) instead of byte by byte through the parser.
  * Anything else goes through hs_bridge_bus_rx(), which resyncs and counts. */
-static bool is_whole_read_reply(const hs_bridge_t *b, const uint8_t *p, uint8_t n)
+static bool is_read_reply_head(const hs_bridge_t *b, const uint8_t *p, uint8_t n)
 {
-    if (n < READ_REPLY_LEN || b->xfer_kind != HS_XFER_READ || b->bus_rx.pos != 0)
-        return false;
-    if (p[0] != 0xFF || p[1] != 0xFF || p[2] != servo_id(b, b->xfer_index) || p[3] != TELEMETRY_LEN + 2u)
-        return false;
+    return n >= READ_REPLY_LEN && b->xfer_kind == HS_XFER_READ && b->bus_rx.pos == 0 && p[0] == 0xFF &&
+           p[1] == 0xFF && p[2] == servo_id(b, b->xfer_index) && p[3] == TELEMETRY_LEN + 2u;
+}
+
+static bool read_reply_sum_ok(const uint8_t *p)
+{
     uint8_t sum = 0;
     for (uint8_t i = 2; i < READ_REPLY_LEN; i++)
         sum = (uint8_t)(sum + p[i]);
     return sum == 0xFF; /* ~(id + len + err + params) == chk */
+}
+
+static bool is_whole_read_reply(const hs_bridge_t *b, const uint8_t *p, uint8_t n)
+{
+    return is_read_reply_head(b, p, n) && read_reply_sum_ok(p);
 }
 
 static void take_whole_read_reply(hs_bridge_t *b, const uint8_t *p)
@@ -397,7 +404,7 @@ const hs_bus_xfer_t *hs_bridge_bus_ahead(hs_bridge_t *b, const uint8_t *bytes, u
      * buffer keeps room for its reply and a request's after the TELEMETRY this
      * reply defers (counted on top of begin's own test, so begin is sure to
      * agree). */
-    if (b->n_order || b->pt_pending || b->prep_index == HS_NO_READ || !is_whole_read_reply(b, bytes, n))
+    if (b->n_order || b->pt_pending || b->prep_index == HS_NO_READ || !is_read_reply_head(b, bytes, n))
         return 0;
     if (!hsb_tx_room(b, (uint8_t)(HS_MAX_LEN_TELEMETRY + HS_REPLY_RESERVE + HS_FRAME_WIRE_LEN(HS_MAX_LEN_TELEMETRY))))
         return 0;
@@ -413,7 +420,15 @@ const hs_bus_xfer_t *hs_bridge_bus_ahead(hs_bridge_t *b, const uint8_t *bytes, u
 
 void hs_bridge_bus_take_ahead(hs_bridge_t *b, const uint8_t *reply)
 {
-    take_whole_read_reply(b, reply);
+    if (read_reply_sum_ok(reply)) {
+        take_whole_read_reply(b, reply);
+        return;
+    }
+    /* What hs_bridge_bus_rx() makes of it: the parser, at its start, takes
+     * the 14 bytes the header announces and finds the checksum wrong. */
+    b->servo_errors++;
+    send_telemetry(b, HS_TELEM_BAD_CHECKSUM, 0, 0);
+    b->xfer_kind = HS_XFER_NONE;
 }
 
 void hs_bridge_bus_timeout(hs_bridge_t *b)

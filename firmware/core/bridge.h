@@ -98,8 +98,9 @@ void hs_bridge_bus_prepare(hs_bridge_t *b);
  * it (the same bytes). */
 const hs_bus_xfer_t *hs_bridge_bus_ahead(hs_bridge_t *b, const uint8_t *bytes, uint8_t n);
 /* The reply hs_bridge_bus_ahead() was given (the same bytes, or a copy), taken
- * as hs_bridge_bus_rx_buf() would (it ends the transaction), without checking
- * it again. */
+ * as hs_bridge_bus_rx_buf() would (it ends the transaction). hs_bridge_bus_ahead()
+ * checks its header only (the next READ follows a bad checksum too); its
+ * checksum is checked here, off the turnaround. */
 void hs_bridge_bus_take_ahead(hs_bridge_t *b, const uint8_t *reply);
 bool hs_bridge_bus_rx(hs_bridge_t *b, uint8_t byte);      /* true when the awaited status packet is complete */
 /* Bytes in bulk: takes up to n and stops after the one that completed the

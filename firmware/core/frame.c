@@ -1,5 +1,6 @@
 #include "frame.h"
 
+#include <stddef.h>
 #include <string.h>
 
 #include "crc16.h"
@@ -74,36 +75,134 @@ static bool end_of_frame(hs_frame_decoder_t *d)
     return true;
 }
 
-uint8_t hs_frame_rx_buf(hs_frame_decoder_t *d, const uint8_t *bytes, uint8_t n, bool *good)
+/* The body bytes of a run: from the first, up to (not including) a delimiter
+ * or a byte beyond HS_MAX_BODY, which are the caller's; returns how many it
+ * took. Each is CRC'd (the value from before the newest three kept, since
+ * those may be the trailer) and stored in raw[], a COBS code byte as the zero
+ * it stands for. */
+#if defined(__AVR__)
+/* On the AVR, written out (an UPDATE frame is 60 host bytes): 29 cycles a byte,
+ * with the CRC by crc16.c's table, where the C below took about 60 with the
+ * table-free step (its Z register holds the state; firmware/sim/profile.py).
+ * avr-gcc's calling convention: d in r24:r25, bytes in r22:r23, n in r20,
+ * the count back in r24; r14-r17 and Y are saved, r1 is zero again at the
+ * end. In registers: pos r18, next_code r19, last_code r21, crc r25:r24,
+ * crc1 r23:r22, crc2 r15:r14, crc3 r17:r16, left r20, Y = raw - 1 + pos,
+ * X the next byte. The same steps as the C version, which the native core
+ * runs (tests/protocol). */
+uint8_t hs_frame_body_run(hs_frame_decoder_t *d, const uint8_t *bytes, uint8_t n);
+#define OFF(field) offsetof(hs_frame_decoder_t, field)
+#define RAW_M1 (OFF(raw) - 1u)
+_Static_assert(RAW_M1 <= 63u, "the decoder's scalars must stay within adiw/sbiw reach of raw[]");
+__attribute__((used)) static void body_run_text(void)
+{
+    __asm__ __volatile__(
+        ".pushsection .text.hs_frame_body_run,\"ax\",@progbits\n\t"
+        ".global hs_frame_body_run\n"
+        "hs_frame_body_run:\n\t"
+        "push r14\n\t"
+        "push r15\n\t"
+        "push r16\n\t"
+        "push r17\n\t"
+        "push r28\n\t"
+        "push r29\n\t"
+        "push r20\n\t" /* n, for the count taken */
+        "movw r26, r22\n\t"
+        "movw r30, r24\n\t"
+        "ldd r18, Z+%[pos]\n\t"
+        "ldd r19, Z+%[next]\n\t"
+        "ldd r21, Z+%[last]\n\t"
+        "ldd r24, Z+%[crc]\n\t"
+        "ldd r25, Z+%[crc]+1\n\t"
+        "ldd r22, Z+%[crc1]\n\t"
+        "ldd r23, Z+%[crc1]+1\n\t"
+        "ldd r14, Z+%[crc2]\n\t"
+        "ldd r15, Z+%[crc2]+1\n\t"
+        "ldd r16, Z+%[crc3]\n\t"
+        "ldd r17, Z+%[crc3]+1\n\t"
+        "movw r28, r30\n\t"
+        "adiw r28, %[raw_m1]\n\t"
+        "add r28, r18\n\t"
+        "adc r29, r1\n\t"
+        "tst r20\n\t"
+        "breq 9f\n"
+        "1:\tld r0, X+\n\t"
+        "tst r0\n\t"
+        "breq 9f\n\t" /* a delimiter: the caller's */
+        "cpi r18, %[max]\n\t"
+        "brsh 9f\n\t" /* beyond the body: the caller's */
+        "movw r16, r14\n\t" /* crc3 = crc2, crc2 = crc1, crc1 = crc */
+        "movw r14, r22\n\t"
+        "movw r22, r24\n\t"
+        "mov r30, r25\n\t" /* crc = (T_hi[i] ^ lo) << 8 | T_lo[i], i = hi ^ c */
+        "eor r30, r0\n\t"
+        "ldi r31, hi8(%[table])\n\t"
+        "lpm r1, Z\n\t"
+        "eor r1, r24\n\t"
+        "inc r31\n\t"
+        "lpm r24, Z\n\t"
+        "mov r25, r1\n\t"
+        "cp r18, r19\n\t"
+        "breq 3f\n" /* a COBS code byte */
+        "2:\tst Y+, r0\n\t"
+        "inc r18\n\t"
+        "dec r20\n\t"
+        "brne 1b\n\t"
+        "rjmp 9f\n"
+        "3:\tmov r21, r18\n\t" /* last_code = pos, next_code = pos + c */
+        "mov r19, r18\n\t"
+        "add r19, r0\n\t"
+        "clr r0\n\t" /* the zero it stands for */
+        "tst r18\n\t"
+        "brne 2b\n\t"
+        "ldi r18, 1\n\t" /* the first code stands for none */
+        "adiw r28, 1\n\t"
+        "dec r20\n\t"
+        "brne 1b\n"
+        "9:\tclr r1\n\t"
+        "movw r30, r28\n\t" /* d = Y + 1 - pos - offsetof(raw) */
+        "sub r30, r18\n\t"
+        "sbc r31, r1\n\t"
+        "sbiw r30, %[raw_m1]\n\t"
+        "std Z+%[pos], r18\n\t"
+        "std Z+%[next], r19\n\t"
+        "std Z+%[last], r21\n\t"
+        "std Z+%[crc], r24\n\t"
+        "std Z+%[crc]+1, r25\n\t"
+        "std Z+%[crc1], r22\n\t"
+        "std Z+%[crc1]+1, r23\n\t"
+        "std Z+%[crc2], r14\n\t"
+        "std Z+%[crc2]+1, r15\n\t"
+        "std Z+%[crc3], r16\n\t"
+        "std Z+%[crc3]+1, r17\n\t"
+        "pop r24\n\t" /* taken = n - left */
+        "sub r24, r20\n\t"
+        "pop r29\n\t"
+        "pop r28\n\t"
+        "pop r17\n\t"
+        "pop r16\n\t"
+        "pop r15\n\t"
+        "pop r14\n\t"
+        "ret\n\t"
+        ".popsection"
+        :
+        : [pos] "I"(OFF(pos)), [next] "I"(OFF(next_code)), [last] "I"(OFF(last_code)), [crc] "I"(OFF(crc)),
+          [crc1] "I"(OFF(crc1)), [crc2] "I"(OFF(crc2)), [crc3] "I"(OFF(crc3)), [raw_m1] "I"(RAW_M1),
+          [max] "M"(HS_MAX_BODY), [table] "i"(hs_crc16_table));
+}
+#define body_run hs_frame_body_run
+#else
+static uint8_t body_run(hs_frame_decoder_t *d, const uint8_t *bytes, uint8_t n)
 {
     /* The per-byte state lives in registers for the whole run. */
     uint8_t pos = d->pos, next_code = d->next_code, last_code = d->last_code;
     uint16_t crc = d->crc, crc1 = d->crc1, crc2 = d->crc2, crc3 = d->crc3;
     uint8_t *raw = d->raw;
     uint8_t i = 0;
-    *good = false;
-    while (i < n) {
-        uint8_t c = bytes[i++];
-        if (c == HS_FRAME_DELIMITER) {
-            d->pos = pos;
-            d->next_code = next_code;
-            d->last_code = last_code;
-            d->crc3 = crc3;
-            bool ok = end_of_frame(d);
-            pos = 0;
-            next_code = 0;
-            last_code = NO_CODE;
-            crc = 0xFFFFu;
-            if (ok) {
-                *good = true;
-                break;
-            }
-            continue;
-        }
-        if (pos >= HS_MAX_BODY) {
-            d->overlong = true;
-            continue;
-        }
+    for (; i < n; i++) {
+        uint8_t c = bytes[i];
+        if (c == HS_FRAME_DELIMITER || pos >= HS_MAX_BODY)
+            break;
         crc3 = crc2;
         crc2 = crc1;
         crc1 = crc;
@@ -127,6 +226,27 @@ uint8_t hs_frame_rx_buf(hs_frame_decoder_t *d, const uint8_t *bytes, uint8_t n, 
     d->crc1 = crc1;
     d->crc2 = crc2;
     d->crc3 = crc3;
+    return i;
+}
+#endif
+
+uint8_t hs_frame_rx_buf(hs_frame_decoder_t *d, const uint8_t *bytes, uint8_t n, bool *good)
+{
+    uint8_t i = 0;
+    *good = false;
+    while (i < n) {
+        i = (uint8_t)(i + body_run(d, bytes + i, (uint8_t)(n - i)));
+        if (i == n)
+            break;
+        if (bytes[i++] != HS_FRAME_DELIMITER) {
+            d->overlong = true; /* beyond HS_MAX_BODY: dropped until the delimiter */
+            continue;
+        }
+        if (end_of_frame(d)) { /* which restarts the decoder */
+            *good = true;
+            break;
+        }
+    }
     return i;
 }
 

@@ -141,12 +141,23 @@ void hsb_send_config_info(hs_bridge_t *b)
     hsb_send_msg(b, HS_MSG_CONFIG_INFO, &m);
 }
 
-uint8_t hs_bridge_host_tx(hs_bridge_t *b, uint8_t *out, uint8_t max)
+/* The deferred frame encoded straight into the HAL's space, without the stop
+ * in tx[] and the copy out (a TELEMETRY's 21 bytes: about 180 cycles on the
+ * AVR, firmware/sim/profile.py); 0 when it does not fit there (the HAL's ring
+ * wraps, or is nearly full), and it then goes through tx[]. */
+static COLD uint8_t encode_due_into(hs_bridge_t *b, uint8_t *out, uint8_t max)
 {
-    flush_due(b);
+    uint8_t n = hs_frame_encode(b->tx_seq, b->due_id, b->due, b->due_len, out, max);
+    if (n) {
+        b->due_id = 0;
+        b->tx_seq++;
+    }
+    return n;
+}
+
+static COLD uint8_t copy_out(hs_bridge_t *b, uint8_t *out, uint8_t max)
+{
     uint8_t n = (uint8_t)(b->tx_tail - b->tx_head);
-    if (!n)
-        return 0; /* the common pass: nothing to send */
     if (n > max)
         n = max;
     memcpy(out, b->tx + b->tx_head, n);
@@ -156,3 +167,20 @@ uint8_t hs_bridge_host_tx(hs_bridge_t *b, uint8_t *out, uint8_t max)
     return n;
 }
 
+/* Called on every pass of the HAL's loop: the paths that do something are
+ * out of line, so the common one (nothing to send) is a few loads. */
+uint8_t hs_bridge_host_tx(hs_bridge_t *b, uint8_t *out, uint8_t max)
+{
+    if (b->due_id) {
+        /* a telemetry sweep's common case: one deferred frame, nothing older waiting */
+        if (b->tx_tail == b->tx_head) {
+            uint8_t n = encode_due_into(b, out, max);
+            if (n)
+                return n;
+        }
+        flush_due(b);
+    }
+    if (b->tx_tail == b->tx_head)
+        return 0; /* the common pass: nothing to send */
+    return copy_out(b, out, max);
+}

@@ -12,7 +12,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 REQUIRED_CFLAGS = ["-mmcu=atmega128", "-DF_CPU=16000000UL", "-Os", "-std=c99", "-Wall", "-Wextra",
-                   "-Werror", "-ffunction-sections", "-fdata-sections", "-MMD", "-MP"]
+                   "-Werror", "-ffunction-sections", "-fdata-sections", "-MMD", "-MP",
+                   "-ffixed-r2", "-ffixed-r3", "-ffixed-r4", "-ffixed-r5"]
 
 
 def make(*args: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -221,13 +222,37 @@ def test_vectors_and_the_chip_are_named_once():
     assert mk.count("-mmcu=") == 1
 
 
-def test_the_uart_handlers_sit_on_the_uart_vectors(build):
-    """The handlers placed through pins.h's names land on avr-libc's USART vector numbers."""
+def test_r2_to_r5_are_the_uart_handlers_alone(build):
+    """The hand-written UART handlers keep SREG and Z in r2-r5 instead of pushing them
+    (isr_asm.h): any other code naming one of them, library code included, would have
+    them changed under it by every interrupt."""
     out, _ = build
-    symbols = set(re.findall(r"\b(__vector_\d+)$", objdump("-t", str(out / "helisnake.elf")), re.M))
+    users, func = set(), None
+    for line in objdump("-d", str(out / "helisnake.elf")).splitlines():
+        m = re.match(r"^[0-9a-f]+ <([^>]+)>:$", line)
+        if m:
+            func = m.group(1)
+        elif re.search(r"\br[2-5]\b", line.split(";")[0].split("\t", 2)[-1]):
+            users.add(func)
+    handlers = uart_vectors()
+    assert users == set(handlers.values())
+    r = make("size", f"FW_BUILD={out}")
+    assert f"r2-r5        only in {', '.join(sorted(users))}" in r.stdout
+
+
+def uart_vectors() -> dict[str, str]:
+    """The UART handlers' vector symbols, from avr-libc's *_vect_num (the numbers' home)."""
     io = Path("/usr/lib/avr/include/avr/iom128.h")
     if not io.exists():
         pytest.skip("avr-libc headers not installed")
     nums = dict(re.findall(r"#define (USART[01]_\w+)_vect_num\s+(\d+)", io.read_text()))
-    for name in ("USART0_RX", "USART0_UDRE", "USART1_RX", "USART1_UDRE", "USART1_TX"):
-        assert f"__vector_{nums[name]}" in symbols, name
+    return {name: f"__vector_{nums[name]}" for name in ("USART0_RX", "USART0_UDRE", "USART1_RX", "USART1_UDRE",
+                                                         "USART1_TX")}
+
+
+def test_the_uart_handlers_sit_on_the_uart_vectors(build):
+    """The handlers placed through pins.h's names land on avr-libc's USART vector numbers."""
+    out, _ = build
+    symbols = set(re.findall(r"\b(__vector_\d+)$", objdump("-t", str(out / "helisnake.elf")), re.M))
+    for name, vector in uart_vectors().items():
+        assert vector in symbols, name
