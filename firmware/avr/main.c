@@ -55,17 +55,23 @@ static __attribute__((noinline)) bool pump_host_rx(void)
         if (idle_event && !first)
             return true; /* bytes left: the loop must come round without sleeping */
         uart_host_rx_wake_head = (uint8_t)(uart_host_rx_tail + n + HS_HOST_RX_WAKE_BYTES);
+        /* all that waits, or its first part when the ring wraps (read after
+         * the store: a byte come before it is counted here, one after it
+         * meets the new wake_head) */
+        bool all = n == (uint8_t)(uart_host_rx_head - uart_host_rx_tail);
         uint8_t k = hs_bridge_host_rx_buf(&bridge, bytes, n);
         bool delimiter = bytes[k - 1u] == HS_FRAME_DELIMITER;
         uart_host_rx_consume(k);
         if (delimiter)
             return true;
         /* Fewer than a wake's worth came meanwhile: sleep until the receiver
-         * wakes the loop for them (at wake_head, set above), rather than chase
-         * the line a byte or two a call (an UPDATE at 1 Mbit/s took 14 calls
-         * for its 60 bytes, each paying the decoder's entry;
-         * firmware/sim/profile.py). */
-        if ((uint8_t)(uart_host_rx_head - uart_host_rx_tail) < HS_HOST_RX_WAKE_BYTES)
+         * wakes the loop for them (at wake_head, set above, or for a
+         * delimiter among them), rather than chase the line a byte or two a
+         * call (an UPDATE at 1 Mbit/s took 14 calls for its 60 bytes, each
+         * paying the decoder's entry; firmware/sim/profile.py). Not when the
+         * ring had wrapped: the bytes past its end came before wake_head was
+         * set, and the wake of a delimiter among them is spent. */
+        if (all && (uint8_t)(uart_host_rx_head - uart_host_rx_tail) < HS_HOST_RX_WAKE_BYTES)
             return false;
     }
 }

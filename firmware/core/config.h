@@ -33,13 +33,14 @@
  * wake, whose pass and call cost several times the byte (a 60-byte UPDATE
  * frame at 1 Mbit/s: firmware/sim/profile.py); the frame's last bytes are
  * decoded after its delimiter, at most HS_HOST_RX_WAKE_BYTES - 1 of them
- * (about 2 us each), which SPEC.md's latency bound counts; 8 at 1 Mbit/s
- * (a 60-byte UPDATE in 4 runs rather than 14: 2,900 cycles less), 4 at
- * 250k-500k. At 115200 and
+ * (about 2 us each), which SPEC.md's latency ranges count: 16 at 1 Mbit/s (a
+ * 60-byte UPDATE in 5 runs rather than 14: a full UPDATE 23,900 -> 17,700
+ * cycles with the other issue 21 work; the loop sleeps between runs,
+ * main.c pump_host_rx), 4 at 250k-500k. At 115200 and
  * below every byte wakes it: the motion latency bound (100 us) is there. The
  * 1 kHz tick wakes the loop too, so bytes never wait longer than 1 ms. */
 #if HS_HOST_BAUD >= 1000000UL
-#define HS_HOST_RX_WAKE_BYTES 8u
+#define HS_HOST_RX_WAKE_BYTES 16u
 #elif HS_HOST_BAUD > 115200UL
 #define HS_HOST_RX_WAKE_BYTES 4u
 #else

@@ -235,9 +235,13 @@ uint8_t hs_frame_rx_buf(hs_frame_decoder_t *d, const uint8_t *bytes, uint8_t n, 
     uint8_t i = 0;
     *good = false;
     while (i < n) {
-        i = (uint8_t)(i + body_run(d, bytes + i, (uint8_t)(n - i)));
-        if (i == n)
-            break;
+        /* a delimiter goes straight to its check: the run's entry costs the
+         * latency path (a motion frame's last byte) more than the check */
+        if (bytes[i] != HS_FRAME_DELIMITER) {
+            i = (uint8_t)(i + body_run(d, bytes + i, (uint8_t)(n - i)));
+            if (i == n)
+                break;
+        }
         if (bytes[i++] != HS_FRAME_DELIMITER) {
             d->overlong = true; /* beyond HS_MAX_BODY: dropped until the delimiter */
             continue;
