@@ -56,3 +56,36 @@ def test_stream_then_request(elf, n_frames):
         newest = syncs[-1]
         sent_goals = [newest[8 + 5 * i] | newest[9 + 5 * i] << 8 for i in range(18)]
         assert sent_goals == goals(n_frames - 1)
+
+
+@pytest.fixture(scope="module")
+def elf_1m(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("fw1m")
+    subprocess.run(["make", "-s", "firmware", f"FW_BUILD={out}", "HOST_BAUD=1000000"], cwd=ROOT, check=True,
+                   stdout=subprocess.DEVNULL)
+    return out / "helisnake.elf"
+
+
+def test_a_motion_frame_is_decoded_at_once_wherever_it_lies_in_the_ring(elf_1m):
+    """At 1 Mbit/s the receiver wakes the loop per delimiter or per 16 bytes, and the
+    loop sleeps between runs (firmware/avr/main.c pump_host_rx). A frame whose bytes
+    wrap the receive ring is peeked in two parts; its delimiter's wake is spent on the
+    first, so the loop must not sleep on the second (it then waited for the next 1 ms
+    tick: up to 700 us). Idle fill (extra delimiters) before each DRIVE walks the
+    frames round the ring."""
+    with SimavrBoard(elf_1m, bus=default_bus(baud=1), host_baud=1_000_000) as board:
+        board.run_for(0.005)
+        host = Host(board)
+        host.hello()
+        host.configure(watchdog_ms=1000)
+        worst = 0.0
+        for k in range(60):
+            board.run_for(0.002)
+            seen = len(board.bus_tx)
+            host.send_wire(bytes(k % 5))                           # empty frames: idle fill
+            last = host.send("DRIVE", speed=100 + k)
+            board.run_until(last + board.cycles(0.0015))
+            out = board.bus_tx[seen:]
+            assert out, f"DRIVE {k} produced no bus traffic within 1.5 ms"
+            worst = max(worst, board.seconds(out[0].cycle - last))
+        assert worst < 300e-6, f"a DRIVE waited {worst * 1e6:.0f} us for the bus"
