@@ -6,8 +6,8 @@
 
 /* Table-free byte step, written in 8-bit halves so that avr-gcc needs no
  * 16-bit shifts: about 20 cycles a byte, in registers only. The frame
- * decoder's choice: a table read needs the Z register, which it keeps for its
- * state (taking it away cost the delimiter 140 cycles). */
+ * decoder's C loop uses it (the native core's); on the AVR that loop is
+ * written out in assembly with the table below (frame.c). */
 static inline uint16_t hs_crc16_update(uint16_t crc, uint8_t byte)
 {
     uint8_t x = (uint8_t)((crc >> 8) ^ byte);

@@ -11,8 +11,8 @@
  * it arrives, a COBS code byte replaced by the 0x00 it stands for, so raw[]
  * holds the decoded frame. The CRC runs over every byte, and the value from before the newest
  * three is kept, since those may be the trailer. A frame costs HS_MAX_BODY - 1
- * bytes of SRAM and about 40 cycles a byte on the AVR, with little left for
- * the delimiter. Every 0x00 ends a frame, good or bad: damage never spreads
+ * bytes of SRAM and 29 cycles a byte on the AVR (the body loop in assembly,
+ * frame.c), with little left for the delimiter. Every 0x00 ends a frame, good or bad: damage never spreads
  * past the next delimiter and the frame after it is accepted. Empty frames
  * (0x00 0x00, as the lead delimiter makes) are idle fill. */
 #ifndef HS_FRAME_H

@@ -1,7 +1,7 @@
 """Telemetry streaming on the real ELF under simavr (issue 10): a configured
 sweep of all 25 servos (position, speed, load, voltage, temperature) streamed
 unasked while DRIVE streams at 100 Hz, at host 1 Mbit/s. Issue 21's target is
->= 100 Hz per servo; the firmware reaches about 108 Hz under simavr (whose 11-bit
+>= 100 Hz per servo; the firmware reaches about 122 Hz under simavr (whose 11-bit
 bytes make the bus 10 % slower than the wire), at the shortest period the CONFIG
 rule accepts. This test holds 100 Hz with every DRIVE and every reply, and
 bench/test_bench_telemetry.py reports the rates."""
