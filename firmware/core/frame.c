@@ -241,11 +241,14 @@ uint8_t hs_frame_rx_buf(hs_frame_decoder_t *d, const uint8_t *bytes, uint8_t n, 
             i = (uint8_t)(i + body_run(d, bytes + i, (uint8_t)(n - i)));
             if (i == n)
                 break;
+            if (bytes[i] != HS_FRAME_DELIMITER) { /* beyond HS_MAX_BODY: dropped up to the delimiter */
+                d->overlong = true;
+                while (++i < n && bytes[i] != HS_FRAME_DELIMITER)
+                    ;
+                continue;
+            }
         }
-        if (bytes[i++] != HS_FRAME_DELIMITER) {
-            d->overlong = true; /* beyond HS_MAX_BODY: dropped until the delimiter */
-            continue;
-        }
+        i++; /* the delimiter */
         if (end_of_frame(d)) { /* which restarts the decoder */
             *good = true;
             break;
