@@ -34,7 +34,7 @@
  * frame at 1 Mbit/s: firmware/sim/profile.py); the frame's last bytes are
  * decoded after its delimiter, at most HS_HOST_RX_WAKE_BYTES - 1 of them
  * (about 2 us each), which SPEC.md's latency ranges count: 16 at 1 Mbit/s (a
- * 60-byte UPDATE in 5 runs rather than 14: a full UPDATE 23,900 -> 17,700
+ * 60-byte UPDATE in 5 runs rather than 14: a full UPDATE 23,900 -> 18,000
  * cycles with the other issue 21 work; the loop sleeps between runs,
  * main.c pump_host_rx), 4 at 250k-500k. At 115200 and
  * below every byte wakes it: the motion latency bound (100 us) is there. The
