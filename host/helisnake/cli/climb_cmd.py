@@ -40,6 +40,7 @@ if TYPE_CHECKING:
     from helisnake.controller.climber import ClimbPlan, ClimbResult
     from helisnake.controller.recorder import PlantView
     from helisnake.link import BridgeClient
+    from helisnake.link.clock import Clock
     from helisnake.planner import GripPlan
     from helisnake.record.live import LiveView
     from helisnake.record.mcap_writer import McapRecorder
@@ -331,11 +332,12 @@ class _Summary:
 
 def _ros_observers(args: argparse.Namespace, stack: ExitStack, robot: Robot, plan: ClimbPlan,
                    link: BridgeClient, origin: float, sim: SimulatedPort | None,
-                   hook: PlantView | None) -> tuple[McapRecorder | None, list[McapRecorder | LiveView]]:
+                   hook: PlantView | None, felt: bool) -> tuple[McapRecorder | None, list[McapRecorder | LiveView]]:
     """The MCAP recorder and the live view, each opened before any motion so a bad path or a
     busy port is refused first: the recorder (None without --record, its `fault` is asked every
     cycle) and every observer. Each is closed with the summary; the stack closes it without
-    one on an early error. Their stamps start at the stamp of `origin`, the link clock's
+    one on an early error. `felt`: the plan's pole is provisional, drawn once measured
+    (`_fill_outputs`). Their stamps start at the stamp of `origin`, the link clock's
     reading the run's cycle times count from (Unix time on a wall-clock port)."""
     from helisnake.link.clock import RealClock, stamp_origin
     from helisnake.record.live import LiveView
@@ -358,14 +360,14 @@ def _ros_observers(args: argparse.Namespace, stack: ExitStack, robot: Robot, pla
     simulated_time = not isinstance(link.clock, RealClock)  # then /clock carries it
     if args.record:
         make_parent("--record", args.record)
-        rec = McapRecorder(args.record, robot, plan, link, stamp0, truth if hook else None, simulated_time)
+        rec = McapRecorder(args.record, robot, plan, link, stamp0, truth if hook else None, simulated_time, felt)
         stack.callback(rec.close)
         out.append(rec)
     if args.foxglove is not None:
         if not 0 <= args.foxglove <= 65535:
             raise ConfigError(f"--foxglove {args.foxglove}: a port is 0-65535")
         live = LiveView(args.foxglove, robot, plan, link, stamp0, truth if hook else None,
-                        args.foxglove_host, simulated_time)
+                        args.foxglove_host, simulated_time, felt)
         stack.callback(live.close)
         out.append(live)
         print(f"foxglove: live view on {live.url} (open it in Foxglove: Open connection)", flush=True)
@@ -399,6 +401,9 @@ class _Job:
     given: float | None = None  # m, --pole-diameter as given (None: left to the feel)
     replan: Callable[[float], tuple[ClimbPlan, Any]] | None = None  # the climb on the pole felt
     measured: float = math.nan  # m, the pole the wrap felt
+    felt: bool = False  # the plan is provisional until the wrap has measured the pole (`replan`)
+    views: list[McapRecorder | LiveView] = field(default_factory=list)  # what draws the pole and coil
+    clock: Clock | None = None  # the link's
 
 
 def run(args: argparse.Namespace) -> int:
@@ -448,9 +453,14 @@ def _plan(args: argparse.Namespace, refuse: bool = True) -> _Job:
         job.measured = diameter
         if job.grip is not None:
             print(_grip_line(job.grip), flush=True)
+        if job.recorder is not None:
+            _fill_outputs(args, job)
         return job.plan, job.grip.analysis if job.grip is not None else None
 
     job.given, job.replan = given, replan
+    # the pole is measured by the wrap (and the plan made again on it) when left out, or when a
+    # climb is told to feel the one given
+    job.felt = given is None or (args.mode == "climb" and args.given_pole == "feel")
     return job
 
 
@@ -537,21 +547,37 @@ def _open_link(args: argparse.Namespace, stack: ExitStack, job: _Job) -> BridgeC
     sim = simulated(link.port)
     if capture is not None and sim is not None:
         sim.capture_bus(capture)
-    recorder.inputs = {
+    _fill_outputs(args, job)
+    # the world's own plant: its robot and pole come from the port's URL, never from these args
+    job.hook = sim.plant if sim is not None else None
+    if sim is not None and job.hook is not None:
+        recorder.attach(job.hook, sim.lock)
+    job.origin = link.clock.now()
+    job.clock = link.clock
+    job.recording, job.ros = _ros_observers(args, stack, job.robot, job.plan, link, job.origin, sim,
+                                            job.hook, job.felt)
+    job.views = list(job.ros)
+    return link
+
+
+def _fill_outputs(args: argparse.Namespace, job: _Job) -> None:
+    """The one place the outputs take what the plan decides: the summary's inputs (with the
+    squeeze the grip analysis chose) and, once the wrap has measured the pole (`_Job.replan`),
+    the pole and coil the recording and the live view draw. Filled as the outputs open, and
+    again after the re-plan on the measured pole: with the pole felt, the plan before it is
+    the wrap's provisional one (the thickest pole, no grip)."""
+    assert job.recorder is not None
+    job.recorder.inputs = {
         "command": args.mode, "port": args.port, "robot": args.robot,
         "pole_diameter_m": args.pole_diameter, "pitch_deg": args.pitch,
         "speed_m_per_min": args.speed, "height_m": args.height, "squeeze_m": args.squeeze,
         "unwrap" if args.mode == "descend" else "descend": args.descend,
         "wrap_speed_deg_per_s": args.wrap_speed, "rate_hz": args.rate, "max_load_percent": args.max_load,
     }
-    # the world's own plant: its robot and pole come from the port's URL, never from these args
-    job.hook = sim.plant if sim is not None else None
-    if sim is not None and job.hook is not None:
-        recorder.attach(job.hook, sim.lock)
-    job.origin = link.clock.now()
-    job.recording, job.ros = _ros_observers(args, stack, job.robot, job.plan, link, job.origin, sim,
-                                            job.hook)
-    return link
+    if math.isfinite(job.measured) and job.clock is not None:
+        t = job.clock.now() - job.origin
+        for view in job.views:
+            view.planned(job.plan, t)
 
 
 def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResult | int:
@@ -579,13 +605,13 @@ def _climb(args: argparse.Namespace, link: BridgeClient, job: _Job) -> ClimbResu
     if hands is not None and args.mode == "climb":
         hands.await_word()
     common = dict(stop=stopper, grip=job.grip.analysis if job.grip is not None else None)
-    if args.mode == "descend" and job.given is None:
+    if args.mode == "descend" and job.felt:
         # from the coil a climb left, the pole it is pressed round measured
         climber = PoleFeelingDescender(link, job.robot, job.plan, job.limits, observe, args.port,
                                        replan=job.replan, **common)
     elif args.mode == "descend":
         climber = Descender(link, job.robot, job.plan, job.limits, observe, args.port, **common)
-    elif job.given is not None and args.given_pole == "trust":
+    elif not job.felt:
         climber = Climber(link, job.robot, job.plan, job.limits, observe, args.port, let_go=let_go, **common)
     else:
         # the wrap closes until it feels the pole, and the climb is planned on the pole it measured

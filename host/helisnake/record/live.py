@@ -45,9 +45,11 @@ class LiveView:
     """Serves a climb on ws://host:port; the server is up (or refused) before any motion."""
 
     def __init__(self, port: int, robot: Robot, plan: ClimbPlan, table: ServoTable, t0: float,
-                 truth: Truth | None = None, host: str = "127.0.0.1", simulated_time: bool = False) -> None:
-        self.topics = ClimbTopics(robot, plan, t0, simulated_time)
+                 truth: Truth | None = None, host: str = "127.0.0.1", simulated_time: bool = False,
+                 felt: bool = False) -> None:
+        self.topics = ClimbTopics(robot, plan, t0, simulated_time, felt)
         self._static = self.topics.start()
+        self._planned: tuple[ClimbPlan, float] | None = None  # the plan on the measured pole, for the worker
         self._urdf = self._static[0].data["data"].encode()
         self._context = foxglove.Context()
         # Every channel exists before the server does, so a client's first advertise lists them
@@ -93,6 +95,13 @@ class LiveView:
         self._queue.append(snapshot(c, self.table, truth, frames))
         self._wake.set()
 
+    def planned(self, plan: ClimbPlan, t: float) -> None:
+        """The climb planned on the pole the wrap measured, `t` s into the run: the worker takes
+        it before its next cycle (ClimbTopics.planned), and the pole joins the start-up topics."""
+        self._planned = (plan, t)
+        self._next_snapshot = 0.0  # publish it with the next cycle
+        self._wake.set()
+
     def close(self, summary: Mapping[str, Any] | None = None) -> None:
         """Publish what is queued and the summary, then stop the worker and the server."""
         if self._stop.is_set():
@@ -116,6 +125,10 @@ class LiveView:
             self._wake.clear()
             stopping = self._stop.is_set()
             now = time.monotonic()
+            planned, self._planned = self._planned, None
+            if planned is not None:
+                self._static = self._static + self.topics.planned(*planned)
+                next_static = 0.0
             if now >= next_static:
                 next_static = now + STATIC_PERIOD_S
                 for m in self._static:

@@ -68,13 +68,13 @@ class McapRecorder:
     `t0` is the stamp of the run's start, s (topics.ClimbTopics.t_ns)."""
 
     def __init__(self, path: str | Path, robot: Robot, plan: ClimbPlan, table: ServoTable, t0: float,
-                 truth: Truth | None = None, simulated_time: bool = False) -> None:
+                 truth: Truth | None = None, simulated_time: bool = False, felt: bool = False) -> None:
         self.path = Path(path)
         try:
             self._file: IO[bytes] = self.path.open("wb")
         except OSError as e:
             raise ConfigError(f"cannot write recording {path}: {e.strerror or e}") from None
-        self.topics = ClimbTopics(robot, plan, t0, simulated_time)
+        self.topics = ClimbTopics(robot, plan, t0, simulated_time, felt)
         self.table = table
         self.truth = truth
         self._writer = Writer(self._file, compression=CompressionType.ZSTD)
@@ -94,7 +94,8 @@ class McapRecorder:
                 self._file.close()
             raise ConfigError(f"cannot write recording {path}: {e.strerror or e}") from None
         self._error: str | None = None  # the writer thread's OSError, raised on the control thread
-        self._queue: queue.SimpleQueue[Snapshot | None] = queue.SimpleQueue()
+        # cycles, and the plan on the measured pole (in order: the cycles after it are on its coil)
+        self._queue: queue.SimpleQueue[Snapshot | tuple[ClimbPlan, float] | None] = queue.SimpleQueue()
         self._worker = threading.Thread(target=self._run, name="helisnake-mcap", daemon=True)
         self._worker.start()
 
@@ -123,6 +124,11 @@ class McapRecorder:
         self._last_t = c.t
         self._queue.put(snapshot(c, self.table, truth, frames))
 
+    def planned(self, plan: ClimbPlan, t: float) -> None:
+        """The climb planned on the pole the wrap measured, `t` s into the run (ClimbTopics.planned)."""
+        if self._error is None:
+            self._queue.put((plan, t))
+
     def _rosbag2_metadata(self) -> str:
         """The record rosbag2 writes into its own MCAP files: the bag's metadata.yaml (JSON is
         YAML), so `ros2 bag info` and `ros2 bag play` of the bare file find what they expect."""
@@ -143,11 +149,11 @@ class McapRecorder:
         }, indent=1)
 
     def _run(self) -> None:
-        while (snap := self._queue.get()) is not None:
+        while (item := self._queue.get()) is not None:
             if self._error is not None:
                 continue  # keep draining so close() never waits on a full queue
             try:
-                for m in self.topics.cycle(snap):
+                for m in self.topics.cycle(item) if isinstance(item, Snapshot) else self.topics.planned(*item):
                     self.write(m)
             except OSError as e:
                 self._error = e.strerror or str(e)

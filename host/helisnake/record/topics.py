@@ -12,8 +12,10 @@ Topics (types are stock ROS 2, so `ros2 bag` and Foxglove need no plugin):
   below) and every moving URDF joint, as robot_state_publisher would publish
   them from /joint_states, so the link frames are the URDF's (= model FK).
 - /tf_static (world → pole, world → odom, base_link → link_1 and the URDF's
-  fixed joints), /robot_description (std_msgs/String, the URDF), /pole
-  (visualization_msgs/MarkerArray, in `world`): once at the start.
+  fixed joints), /robot_description (std_msgs/String, the URDF): once at the start;
+  /pole (visualization_msgs/MarkerArray, in `world`): once, when the pole the climb is
+  planned on is known: at the start when it was given, after the wrap measured it when it
+  was left out (`ClimbTopics.planned`; a pole the wrap refused is drawn by none).
 - /clock         rosgraph_msgs/Clock, per cycle, when the time is simulated.
 - /climb/phase   std_msgs/String, per cycle.
 - /diagnostics   diagnostic_msgs/DiagnosticArray, per cycle: level ERROR with
@@ -167,26 +169,42 @@ def _value(v: Any) -> str:
 
 
 class ClimbTopics:
-    """Builds the messages of a climb of `robot` following `plan`; keeps the wheel integrals."""
+    """Builds the messages of a climb of `robot` following `plan`; keeps the wheel integrals.
+    `felt`: the plan's pole is the wrap's provisional one (left out, measured by feel): the
+    pole marker and the coil's pose wait for `planned` with the plan on the measured pole."""
 
-    def __init__(self, robot: Robot, plan: ClimbPlan, t0: float, simulated_time: bool = False) -> None:
+    def __init__(self, robot: Robot, plan: ClimbPlan, t0: float, simulated_time: bool = False,
+                 felt: bool = False) -> None:
         self.robot = robot
         self.simulated_time = simulated_time  # publish /clock
-        self.plan = plan
         self.t0 = t0
+        self.felt = felt
         self.tree: BodyTree = body_tree(robot)
         self.names = list(self.tree.servo_joints)
         self.n_joints = robot.n_joint_servos
-        helix = make_helix(plan.pitch, robot.links, robot.link_length, pole_diameter=plan.pole_diameter,
-                           wheel_offset=robot.wheel_offset)
-        coil = link_frames(helix)
-        self._base_rotation, self._base_midpoint = coil.rotations[0], coil.midpoints[0]
-        self._rad_per_m = 1.0 / (helix.pole_radius * math.tan(plan.pitch))
+        self._coil(plan)
         self._moving = [j for j in self.tree.joints if j.kind != "fixed"]
         self._index = {name: i for i, name in enumerate(self.names)}
         self._wheel_pos = np.zeros(robot.links)
         self._wheel_goal = np.zeros(robot.links)
         self._last_t: float | None = None
+
+    def _coil(self, plan: ClimbPlan) -> None:
+        """What the plan's pole decides: the base link's coil pose and the screw up the pole."""
+        robot = self.robot
+        self.plan = plan
+        helix = make_helix(plan.pitch, robot.links, robot.link_length, pole_diameter=plan.pole_diameter,
+                           wheel_offset=robot.wheel_offset)
+        coil = link_frames(helix)
+        self._base_rotation, self._base_midpoint = coil.rotations[0], coil.midpoints[0]
+        self._rad_per_m = 1.0 / (helix.pole_radius * math.tan(plan.pitch))
+
+    def planned(self, plan: ClimbPlan, t: float) -> list[Message]:
+        """The climb planned again on the pole the wrap measured, `t` s into the run: from
+        here the coil's pose is on it, and the pole marker drawing it (stamped `t`)."""
+        self._coil(plan)
+        self.felt = False
+        return [Message(POLE, MARKERS_T, {"markers": [self._pole_marker(t)]}, self.t_ns(t))]
 
     def t_ns(self, t: float) -> int:
         """The stamp of `t` s into the run: the run's own stamp `t0` (Unix time on a wall
@@ -204,17 +222,16 @@ class ClimbTopics:
         return [
             Message(ROBOT_DESCRIPTION, STRING_T, {"data": tree_urdf(self.tree)}, t_ns),
             Message(TF_STATIC, TF_T, {"transforms": fixed}, t_ns),
-            Message(POLE, MARKERS_T, {"markers": [self._pole_marker()]}, t_ns),
-        ]
+        ] + ([] if self.felt else [Message(POLE, MARKERS_T, {"markers": [self._pole_marker(0.0)]}, t_ns)])
 
     def summary(self, t: float, summary: Mapping[str, Any]) -> Message:
         return Message(SUMMARY, STRING_T, {"data": json.dumps(summary)}, self.t_ns(t))
 
-    def _pole_marker(self) -> dict[str, Any]:
+    def _pole_marker(self, t: float) -> dict[str, Any]:
         length = self.plan.height + 2.0 * self.robot.links * self.robot.link_length
         d = self.plan.pole_diameter
         return {
-            "header": _header(self.t_ns(0.0), WORLD_FRAME), "ns": "pole", "id": 0, "type": 3, "action": 0,  # CYLINDER, ADD
+            "header": _header(self.t_ns(t), WORLD_FRAME), "ns": "pole", "id": 0, "type": 3, "action": 0,  # CYLINDER, ADD
             # a marker cylinder stands on its z, as the pole does in `world`
             "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.5 * length - self.robot.links * self.robot.link_length},
                      "orientation": IDENTITY},
