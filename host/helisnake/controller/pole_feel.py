@@ -40,6 +40,7 @@ from helisnake.controller.climber import CheckFailed, Climber, ClimbPlan, _Stop
 from helisnake.controller.descend import Descender
 from helisnake.controller.health import Fault, FaultKind
 from helisnake.controller.phases import PhaseName
+from helisnake.controller.schedule import beside_the_loop
 from helisnake.controller.shape import ShapeTrajectory, helix_joint_angles, shape_trajectory
 from helisnake.controller.squeeze import TORQUE_SHARE
 from helisnake.errors import HelisnakeError
@@ -174,19 +175,29 @@ class PoleFeelingClimber(Climber):
         why = judge(d, self.given, self.thinnest, self.thickest)
         if why is None:
             try:
-                plan_, grip = self.replan(d)
+                self._replan(d)
             except HelisnakeError as e:
                 why = f"pole measured: {d:.4g} m: {e}"
         if why is not None:
             raise _Stop(Fault(FaultKind.POLE, why))
-        self._set_plan(plan_, grip)
         # to the measured pole's coil at the servos' own soft slope; only then the grip's slope
         # (written on goals that overshoot the pole it would press a joint to stall)
         self._move_to(curvature(self.robot, d))
-        if plan_.compliance_slope is not None:
-            problems = self._set_compliance(plan_.compliance_slope)
+        if self.plan.compliance_slope is not None:
+            problems = self._set_compliance(self.plan.compliance_slope)
             if problems:
                 raise _Stop(Fault(FaultKind.SERVO_ERROR, "; ".join(problems)))
+
+    def _replan(self, d: float) -> None:
+        """The climb planned again on the pole measured, d m, and the coil and the loop set on
+        it: 0.1–0.2 s of planning, so beside the loop, the link kept alive (schedule.py), the
+        goals standing where the wrap stopped."""
+        def standing(period: float) -> None:  # the goals where the wrap stopped, every cycle
+            self.link.update(self.goal, 0.0)
+            self.link.sleep(period)
+
+        beside_the_loop(self.link.clock, lambda: self._set_plan(*self.replan(d)), standing,
+                        1.0 / self.plan.shape_rate)
 
     def _move_to(self, kappa: float) -> None:
         """From the goals now to the wrap's coil of curvature κ, at the feeling speed."""
@@ -238,14 +249,17 @@ class PoleFeelingDescender(Descender):
     def _connect_and_check(self, goals: list[np.ndarray]) -> None:
         super()._connect_and_check(goals)
         present = self._present()
-        try:
+
+        def replanned() -> None:  # 0.1–0.2 s of planning: beside the loop, the link kept alive
             radius, _ = grip_feel.held_coil(self.robot, present, self.helix.radius, self.plan.pitch)
             self.measured = d = grip_feel.pole_diameter(self.robot, radius)
-            plan_, grip = self.replan(d)
+            self._set_plan(*self.replan(d))
+
+        try:
+            beside_the_loop(self.link.clock, replanned, self.link.sleep, 1.0 / self.plan.rate)
         except HelisnakeError as e:
             raise CheckFailed(f"check failed: the joints hold no coil round a pole this robot can descend: {e}") from None
-        self._set_plan(plan_, grip)
-        if plan_.compliance_slope is not None:
-            problems = self._set_compliance(plan_.compliance_slope)
+        if self.plan.compliance_slope is not None:
+            problems = self._set_compliance(self.plan.compliance_slope)
             if problems:
                 raise CheckFailed("check failed:\n  " + "\n  ".join(problems))

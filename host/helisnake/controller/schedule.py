@@ -19,6 +19,11 @@ and freezes the garbage collector's start-up objects (`gc.freeze`) so that a ful
 collection does not walk the imported libraries mid-climb. The loop sleeps between cycles,
 so the thread takes only its own work at that priority; the kernel's real-time throttling
 (`sched_rt_runtime_us`) bounds what a runaway could take.
+
+Work too long for one cycle (the climb planned again on a pole the wrap measured: 0.1–0.2 s
+at load 3–9, near the bridge's 250 ms failsafe window) runs beside the loop (`beside_the_loop`):
+on the wall clock on a worker thread, while the loop's thread goes on commanding what stands
+and waiting on the link, which feeds the bridge's watchdog and takes what arrives.
 """
 
 from __future__ import annotations
@@ -27,8 +32,10 @@ import contextlib
 import gc
 import math
 import os
-from collections.abc import Iterator
+import threading
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -125,3 +132,35 @@ def wall_clock_section(clock: Clock) -> Iterator[LoopPriority | None]:
             with contextlib.suppress(OSError):
                 os.sched_setscheduler(0, saved[0], os.sched_param(saved[1]))
         gc.unfreeze()
+
+
+T = TypeVar("T")
+
+
+def beside_the_loop(clock: Clock, work: Callable[[], T], wait: Callable[[float], None], period: float) -> T:
+    """`work`'s value (or its exception), computed while `wait(period)` is called on this thread
+    until it is done: on the wall clock `work` runs on a worker thread, so the link stays alive
+    however long it takes; on a simulator's clock, which waits for the host, inline (the bridge
+    sees no time pass). The worker keeps the loop's priority (a thread inherits SCHED_FIFO): at
+    normal priority, preempted by other processes while it holds the interpreter's lock, it held
+    the loop's thread off the link for up to 80 ms at load 10 (the work is bounded: once a climb)."""
+    if not isinstance(clock, RealClock):
+        return work()
+    out: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            out["value"] = work()
+        except BaseException as e:  # noqa: BLE001 - raised again on the loop's thread
+            out["error"] = e
+
+    worker = threading.Thread(target=run, name="helisnake-beside-loop", daemon=True)
+    worker.start()
+    try:
+        while worker.is_alive():
+            wait(period)
+    finally:
+        worker.join()  # never leave it changing what the loop uses (a fault's hold comes after)
+    if "error" in out:
+        raise out["error"]
+    return out["value"]
