@@ -91,13 +91,12 @@ def host_frames(capture):
 
 @pytest.mark.slow
 def test_a_felt_wrap_on_a_wall_clock_port_keeps_the_bridges_failsafe_fed(tmp_path, capsys):
-    """sim://?realtime=1, its bridge on the wall clock: a felt wrap whose re-plan takes SLOW_S
+    """sim://?realtime=1, its bridge on the wall clock, the pole left out: a felt wrap whose re-plan takes SLOW_S
     longer than it does (a loaded machine). No frame gap from the wrap's start to the climb
     comes near the failsafe window, the failsafe never trips, and the climb goes on. (Before
     the re-plan ran beside the loop: a 0.4 s gap and a failsafe fault.)"""
     capture, summary = tmp_path / "cap.txt", tmp_path / "s.json"
-    args = build_parser().parse_args(["climb", "--port", "sim://?realtime=1", "--pole-diameter", "0.145",
-                                      "--given-pole", "feel", "--height", "0.005", "--capture", str(capture),
+    args = build_parser().parse_args(["climb", "--port", "sim://?realtime=1", "--height", "0.005", "--capture", str(capture),
                                       "--summary-json", str(summary)])
     job = climb_cmd._plan(args)  # noqa: SLF001 - the command's own steps, its planner slowed
     replan = job.replan
