@@ -75,3 +75,26 @@ def test_the_kinematic_plant_is_felt_as_the_grip_analysis_says(press):
     k = ROBOT.joint_stall_torque / (32 * math.radians(300 / 1024))  # stall over slope 32's 32 units of 0.29°
     # model/grip.py's C for the paper's coil, 1770 m⁻² (tests/grip/test_feel.py)
     assert grip_feel.normal_force(tau, a) == pytest.approx(k * 1770 * press, rel=0.03)
+
+
+@pytest.mark.parametrize("given", [0.145 * 1.1, 0.145 * 0.9])
+def test_a_given_diameter_is_felt_at_the_servos_power_up_slope(tmp_path, capsys, given):
+    """--given-pole feel: the wrap feels at the servos' power-up compliance slope, not at the given
+    diameter's grip slope (8 for 0.1595 m, 4 for 0.1305 m), which the check wrote before: sim://'s
+    plant feels a press only at the power-up slope (sim/plant_hook.py), so the wrap found
+    "no contact down to 0.075 m" on its 0.145 m pole."""
+    import json
+
+    from helisnake.cli import main
+
+    summary = tmp_path / "s.json"
+    rc = main(["climb", "--port", "sim://", "--pole-diameter", f"{given:.4f}", "--given-pole", "feel",
+               "--height", "0.005", "--summary-json", str(summary)])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    s = json.loads(summary.read_text())
+    assert s["pole"]["measured_m"] == pytest.approx(0.145, rel=0.02)  # sim://'s pole
+    assert s["inputs"]["squeeze_m"] is not None
+    # the grip line printed after the measure is the measured pole's (the given one's came first)
+    after = out.split("pole measured:")[1]
+    assert "grip: squeeze" in after

@@ -3,8 +3,7 @@ types it, the world's pole a world option the controller is never told. The refe
 always the world's diameter (the URL's), never the controller's estimate.
 
 - left out, the pole is measured within 1.5 % and said before the wheels turn;
-- given 10 % high or low, it is measured and not refused (that the climb then holds is the
-  squeeze loop's: an expected failure, see SLIDES);
+- given 10 % high or low, it is measured and not refused, and the climb holds;
 - given 25 % high, it is refused in one line naming the measured value, the wheels never turned;
 - too thin or too thick for the robot: refused in one line, the joints holding, torque on;
 - the twin's hands let the weight go only once the grip phase said the grip holds.
@@ -89,11 +88,18 @@ def wheels_turned(run):
     return any(r[4] != 0.0 for r in run["rows"])
 
 
-# with the squeeze loop's ±15 % band (w3-grip) the paper's pole, left out or given 10 % thin, climbs
-# on its measured diameter; the 0.17 m pole and a diameter given 10 % thick still slide 2-5 cm
+# The paper's pole, left out or given 10 % off either way, climbs on its measured diameter. (Given
+# 10 % thick it rose 36.2 of 40.2 mm (plant): the check wrote the given diameter's grip slope, 8,
+# and the wrap felt at it; felt at the servos' power-up slope it rises 38.7 mm.) The 0.17 m pole
+# left out does not: measured 0.1692 m, it is planned at slope 4 and 3.0 mm (given 0.17 m, slope 8
+# and 5.5 mm, which climbs: the recommendation switches between the two), and at slope 4 the
+# joints reach the loop's torque share before its force (joint 4 roll 0.80 of stall at 52 N felt):
+# the loop loosens to 2.0 mm, the force falls to 33-35 N (plant, below the 44 N need) while the
+# grip's 1 s mean still says sufficient, and let go the plant slides 77 mm in 0.3 s.
 SLIDES = pytest.mark.xfail(strict=True, reason=(
-    "the grip on the measured pole slides on the twin: the squeeze loop's climb slides 2-5 cm; the "
-    "loop must follow the measured pole (issue 16 section 2, controller/squeeze.py)"))
+    "0.17 m left out: planned at slope 4 on the measured 0.1692 m, the joints reach the squeeze "
+    "loop's torque share at 52 N felt, the loop loosens, the plant's force falls below the need "
+    "before the hands let go, and it slides 77 mm (plant); given 0.17 m (slope 8) it climbs"))
 
 
 @pytest.mark.parametrize("pole", [0.145, 0.17])
@@ -127,7 +133,7 @@ def test_a_diameter_10_percent_off_is_measured_and_not_refused(capsys, tmp_path,
     assert run["summary"]["pole"]["given_m"] == pytest.approx(given, abs=1e-4)
 
 
-@pytest.mark.parametrize("given", [pytest.param(GIVEN[0], marks=SLIDES), GIVEN[1]])
+@pytest.mark.parametrize("given", GIVEN)
 def test_a_diameter_10_percent_off_still_climbs(capsys, tmp_path, given):
     run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{given:.4f}", "--given-pole", "feel")
     assert run["rc"] == 0, run["err"]

@@ -30,6 +30,7 @@ on that pole.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from functools import lru_cache
@@ -49,6 +50,7 @@ from helisnake.model.dynamics import G
 from helisnake.model.grip import GripAnalysis
 from helisnake.model.robot import Robot
 from helisnake.planner import plan
+from helisnake.servo.dxl import DEFAULT_SLOPE
 
 # A given diameter this far off the felt one is the squeeze loop's to follow (the climb is
 # planned on the felt one); further off, the robot is not on the pole the user means.
@@ -58,6 +60,11 @@ FEEL_ERROR = 0.03  # the felt diameter's own error, at most (tests/pole: 1 % on 
 WIDE_MARGIN = 0.15  # the fast part stops this much wider than the widest pole the robot can coil ...
 GIVEN_MARGIN = 0.35  # ... or than the given diameter: a pole given a quarter too thin is met slowly too
 FEEL_SPEED = math.radians(2.0)  # rad/s at the joints while the pole may be touched
+# the joints' compliance slope while feeling: the servos' power-up one, written in the check (a
+# climb before may have left its grip's in their RAM), which the estimator's slope is. A given
+# diameter's grip slope there (8 for 0.1595 m) made sim://'s plant feel nothing down to the
+# thinnest pole, and the twin's wrap press the coil into it at 4 times the stiffness.
+FEEL_SLOPE = DEFAULT_SLOPE
 CONTACT_SHARE = 0.15  # ΣN felt, of the robot's weight, that is contact (moving joints read ±1 N without)
 CONTACT_READINGS = 2  # cycles in a row it must be felt (a single reading is not a pole)
 STAND_S = 0.1  # s after a whole round of the servos with the goals still, before the fit
@@ -115,10 +122,13 @@ class PoleFeelingClimber(Climber):
     """A Climber whose wrap closes by feel (see the module). `given`: the diameter the user
     gave (m), or None; `replan(d)` plans the climb on the measured diameter d, or raises
     HelisnakeError (its message is the refusal). The plan it is built with is provisional:
-    only its pitch, speeds and rates count before the pole is felt."""
+    only its pitch, speeds and rates count before the pole is felt; a given diameter's grip
+    (its compliance slope, its analysis) waits for the measured pole's."""
 
     def __init__(self, *args, given: float | None, replan: Replan, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        # the wrap feels at FEEL_SLOPE, written in the check: not the given diameter's grip slope
+        self._set_plan(dataclasses.replace(self.plan, compliance_slope=FEEL_SLOPE), None)
         self.given, self.replan = given, replan
         r, pitch = self.robot, self.plan.pitch
         self.thinnest, self.thickest = pole_range(r, pitch)
