@@ -95,7 +95,9 @@ def wheels_turned(run):
 # and 5.5 mm, which climbs: the recommendation switches between the two), and at slope 4 the
 # joints reach the loop's torque share before its force (joint 4 roll 0.80 of stall at 52 N felt):
 # the loop loosens to 2.0 mm, the force falls to 33-35 N (plant, below the 44 N need) while the
-# grip's 1 s mean still says sufficient, and let go the plant slides 77 mm in 0.3 s.
+# grip's 1 s mean still says sufficient, and let go the plant slides 77 mm in 0.3 s. Told
+# --compliance-slope 8, the same felt climb holds (rc 0, 7.6 mm slide at the let-go, -10.5 %):
+# the planner's choice of slope, not the feel, is what is left (planner.plan_grip).
 SLIDES = pytest.mark.xfail(strict=True, reason=(
     "0.17 m left out: planned at slope 4 on the measured 0.1692 m, the joints reach the squeeze "
     "loop's torque share at 52 N felt, the loop loosens, the plant's force falls below the need "
