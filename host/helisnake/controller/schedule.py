@@ -20,10 +20,13 @@ collection does not walk the imported libraries mid-climb. The loop sleeps betwe
 so the thread takes only its own work at that priority; the kernel's real-time throttling
 (`sched_rt_runtime_us`) bounds what a runaway could take.
 
-Work too long for one cycle (the climb planned again on a pole the wrap measured: 0.1–0.2 s
-at load 3–9, near the bridge's 250 ms failsafe window) runs beside the loop (`beside_the_loop`):
+Work too long for one cycle (the climb planned again on a pole the wrap measured: 0.1-0.2 s
+at load 3-9, near the bridge's 250 ms failsafe window) runs beside the loop (`beside_the_loop`):
 on the wall clock on a worker thread, while the loop's thread goes on commanding what stands
-and waiting on the link, which feeds the bridge's watchdog and takes what arrives.
+and waiting on the link, which feeds the bridge's watchdog and takes what arrives. The longest
+gap between host frames in a felt wrap on sim://?realtime=1: 95 ms (load 3-9) and 76 ms (load 19)
+with the re-plan between two cycles, 32 ms (load 19) beside the loop; with the planner slowed by
+0.4 s, 479 ms and a failsafe trip against 43 ms (tests/pole/test_keep_alive.py).
 """
 
 from __future__ import annotations
@@ -141,9 +144,10 @@ def beside_the_loop(clock: Clock, work: Callable[[], T], wait: Callable[[float],
     """`work`'s value (or its exception), computed while `wait(period)` is called on this thread
     until it is done: on the wall clock `work` runs on a worker thread, so the link stays alive
     however long it takes; on a simulator's clock, which waits for the host, inline (the bridge
-    sees no time pass). The worker keeps the loop's priority (a thread inherits SCHED_FIFO): at
-    normal priority, preempted by other processes while it holds the interpreter's lock, it held
-    the loop's thread off the link for up to 80 ms at load 10 (the work is bounded: once a climb)."""
+    sees no time pass). The worker keeps the loop's priority (a thread inherits SCHED_FIFO; the
+    work is bounded, once a climb): at normal priority it can be preempted by other processes
+    while it holds the interpreter's lock, and the loop's thread then waits for that lock
+    (at load 10, gaps of up to 81 ms where the link's heartbeat alone would leave 50)."""
     if not isinstance(clock, RealClock):
         return work()
     out: dict[str, Any] = {}
