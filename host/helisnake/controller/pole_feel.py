@@ -63,7 +63,7 @@ FEEL_SPEED = math.radians(2.0)  # rad/s at the joints while the pole may be touc
 # the joints' compliance slope while feeling: the servos' power-up one, written in the check (a
 # climb before may have left its grip's in their RAM), which the estimator's slope is. A given
 # diameter's grip slope there (8 for 0.1595 m) made sim://'s plant feel nothing down to the
-# thinnest pole, and the twin's wrap press the coil into it at 4 times the stiffness.
+# thinnest pole, and on the twin the climb after it rose 36.2 of 40.2 mm (38.7 felt at this one).
 FEEL_SLOPE = DEFAULT_SLOPE
 CONTACT_SHARE = 0.15  # ΣN felt, of the robot's weight, that is contact (moving joints read ±1 N without)
 CONTACT_READINGS = 2  # cycles in a row it must be felt (a single reading is not a pole)
