@@ -30,6 +30,7 @@ on that pole.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from functools import lru_cache
@@ -40,6 +41,7 @@ from helisnake.controller.climber import CheckFailed, Climber, ClimbPlan, _Stop
 from helisnake.controller.descend import Descender
 from helisnake.controller.health import Fault, FaultKind
 from helisnake.controller.phases import PhaseName
+from helisnake.controller.schedule import beside_the_loop
 from helisnake.controller.shape import ShapeTrajectory, helix_joint_angles, shape_trajectory
 from helisnake.controller.squeeze import TORQUE_SHARE
 from helisnake.errors import HelisnakeError
@@ -48,6 +50,7 @@ from helisnake.model.dynamics import G
 from helisnake.model.grip import GripAnalysis
 from helisnake.model.robot import Robot
 from helisnake.planner import plan
+from helisnake.servo.dxl import DEFAULT_SLOPE
 
 # A given diameter this far off the felt one is the squeeze loop's to follow (the climb is
 # planned on the felt one); further off, the robot is not on the pole the user means.
@@ -57,6 +60,11 @@ FEEL_ERROR = 0.03  # the felt diameter's own error, at most (tests/pole: 1 % on 
 WIDE_MARGIN = 0.15  # the fast part stops this much wider than the widest pole the robot can coil ...
 GIVEN_MARGIN = 0.35  # ... or than the given diameter: a pole given a quarter too thin is met slowly too
 FEEL_SPEED = math.radians(2.0)  # rad/s at the joints while the pole may be touched
+# the joints' compliance slope while feeling: the servos' power-up one, written in the check (a
+# climb before may have left its grip's in their RAM), which the estimator's slope is. A given
+# diameter's grip slope there (8 for 0.1595 m) made sim://'s plant feel nothing down to the
+# thinnest pole, and on the twin the climb after it rose 36.2 of 40.2 mm (38.7 felt at this one).
+FEEL_SLOPE = DEFAULT_SLOPE
 CONTACT_SHARE = 0.15  # ΣN felt, of the robot's weight, that is contact (moving joints read ±1 N without)
 CONTACT_READINGS = 2  # cycles in a row it must be felt (a single reading is not a pole)
 STAND_S = 0.1  # s after a whole round of the servos with the goals still, before the fit
@@ -114,10 +122,13 @@ class PoleFeelingClimber(Climber):
     """A Climber whose wrap closes by feel (see the module). `given`: the diameter the user
     gave (m), or None; `replan(d)` plans the climb on the measured diameter d, or raises
     HelisnakeError (its message is the refusal). The plan it is built with is provisional:
-    only its pitch, speeds and rates count before the pole is felt."""
+    only its pitch, speeds and rates count before the pole is felt; a given diameter's grip
+    (its compliance slope, its analysis) waits for the measured pole's."""
 
     def __init__(self, *args, given: float | None, replan: Replan, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        # the wrap feels at FEEL_SLOPE, written in the check: not the given diameter's grip slope
+        self._set_plan(dataclasses.replace(self.plan, compliance_slope=FEEL_SLOPE), None)
         self.given, self.replan = given, replan
         r, pitch = self.robot, self.plan.pitch
         self.thinnest, self.thickest = pole_range(r, pitch)
@@ -174,19 +185,29 @@ class PoleFeelingClimber(Climber):
         why = judge(d, self.given, self.thinnest, self.thickest)
         if why is None:
             try:
-                plan_, grip = self.replan(d)
+                self._replan(d)
             except HelisnakeError as e:
                 why = f"pole measured: {d:.4g} m: {e}"
         if why is not None:
             raise _Stop(Fault(FaultKind.POLE, why))
-        self._set_plan(plan_, grip)
         # to the measured pole's coil at the servos' own soft slope; only then the grip's slope
         # (written on goals that overshoot the pole it would press a joint to stall)
         self._move_to(curvature(self.robot, d))
-        if plan_.compliance_slope is not None:
-            problems = self._set_compliance(plan_.compliance_slope)
+        if self.plan.compliance_slope is not None:
+            problems = self._set_compliance(self.plan.compliance_slope)
             if problems:
                 raise _Stop(Fault(FaultKind.SERVO_ERROR, "; ".join(problems)))
+
+    def _replan(self, d: float) -> None:
+        """The climb planned again on the pole measured, d m, and the coil and the loop set on
+        it: 0.1–0.2 s of planning, so beside the loop, the link kept alive (schedule.py), the
+        goals standing where the wrap stopped."""
+        def standing(period: float) -> None:  # the goals where the wrap stopped, every cycle
+            self.link.update(self.goal, 0.0)
+            self.link.sleep(period)
+
+        beside_the_loop(self.link.clock, lambda: self._set_plan(*self.replan(d)), standing,
+                        1.0 / self.plan.shape_rate)
 
     def _move_to(self, kappa: float) -> None:
         """From the goals now to the wrap's coil of curvature κ, at the feeling speed."""
@@ -238,14 +259,17 @@ class PoleFeelingDescender(Descender):
     def _connect_and_check(self, goals: list[np.ndarray]) -> None:
         super()._connect_and_check(goals)
         present = self._present()
-        try:
+
+        def replanned() -> None:  # 0.1–0.2 s of planning: beside the loop, the link kept alive
             radius, _ = grip_feel.held_coil(self.robot, present, self.helix.radius, self.plan.pitch)
             self.measured = d = grip_feel.pole_diameter(self.robot, radius)
-            plan_, grip = self.replan(d)
+            self._set_plan(*self.replan(d))
+
+        try:
+            beside_the_loop(self.link.clock, replanned, self.link.sleep, 1.0 / self.plan.rate)
         except HelisnakeError as e:
             raise CheckFailed(f"check failed: the joints hold no coil round a pole this robot can descend: {e}") from None
-        self._set_plan(plan_, grip)
-        if plan_.compliance_slope is not None:
-            problems = self._set_compliance(plan_.compliance_slope)
+        if self.plan.compliance_slope is not None:
+            problems = self._set_compliance(self.plan.compliance_slope)
             if problems:
                 raise CheckFailed("check failed:\n  " + "\n  ".join(problems))
