@@ -11,6 +11,7 @@ mujoco = pytest.importorskip("mujoco")
 yourdfpy = pytest.importorskip("yourdfpy")
 
 from helisnake.cli import main  # noqa: E402
+from helisnake.export.bodies import body_tree  # noqa: E402
 from helisnake.export.urdf import robot_urdf  # noqa: E402
 from helisnake.model.robot import AXES, default_robot  # noqa: E402
 from helisnake.planner import plan  # noqa: E402
@@ -80,3 +81,38 @@ def test_mujoco_loads_the_urdf_and_its_wheels_sit_where_yourdfpy_puts_them():
     # every moving body's mass: all but the root box, which is part of MuJoCo's static world
     root = next(lk for lk in urdf.robot.links if lk.name == "link_1").inertial.mass
     assert m.body_subtreemass[0] == pytest.approx(robot.links * robot.link_mass - root, rel=1e-12)
+
+
+@pytest.mark.parametrize("wheels", [1, 2, 3])
+def test_mujocos_masses_and_inertias_of_the_mjcf_are_the_body_trees(wheels):
+    """MuJoCo works each body's inertia out of its shapes and masses; the tree states it. A
+    link's body holds its box and the frames of the joint before it (their token mass); an
+    axle's, its wheels, each a disc off the axle's middle by its place along the axle."""
+    robot = default_robot(wheels_per_link=wheels)
+    tree = body_tree(robot)
+    bodies = {b.name: b for b in tree.bodies}
+    m = mujoco.MjModel.from_xml_string(robot_mjcf(robot, mass_scale=1.3))
+    for i in range(robot.links):
+        box = bodies[Names.link(i)].inertial
+        frames = sum(bodies[f"{Names.joint(i - 1, a)}_frame"].inertial.mass for a in AXES) if i else 0.0
+        b = m.body(Names.link(i))
+        assert b.mass[0] == pytest.approx(1.3 * (box.mass + frames), rel=1e-12)
+        # the box's moments at the mass it carries (the frames' 3 mg spread over it)
+        assert b.inertia == pytest.approx(np.array(box.inertia) * b.mass[0] / box.mass, rel=1e-9)
+        wheel_joints = [j for j in tree.joints if j.kind == "continuous" and j.parent == Names.link(i)]
+        axle = m.body(Names.axle(i) + "_axle")
+        middle = np.mean([j.origin for j in wheel_joints], axis=0)
+        assert m.body(axle.parentid[0]).name == Names.link(i)
+        assert axle.pos == pytest.approx(middle, abs=1e-12)
+        ix = iy = iz = mass = 0.0
+        for j in wheel_joints:
+            w = bodies[j.child].inertial
+            z = j.origin[2] - middle[2]
+            ix, iy, iz = ix + w.inertia[0] + w.mass * z * z, iy + w.inertia[1] + w.mass * z * z, iz + w.inertia[2]
+            mass += w.mass
+        assert axle.mass[0] == pytest.approx(1.3 * mass, rel=1e-12)
+        assert sorted(axle.inertia) == pytest.approx(sorted(1.3 * np.array([ix, iy, iz])), rel=1e-9)
+    # every hinge is a tree joint, every tree joint with an axis a hinge or a mimicking wheel
+    hinges = {m.joint(k).name for k in range(m.njnt)} - {Names.BASE}
+    assert hinges == {j.name for j in tree.joints if j.kind != "fixed" and j.mimic is None}
+    assert [m.actuator(k).name for k in range(m.nu)] == list(tree.servo_joints)

@@ -115,10 +115,10 @@ def test_masses_and_inertias(robot):
     links = {lk.name: lk for lk in urdf.robot.links}
     total = sum(lk.inertial.mass for lk in links.values() if lk.inertial is not None)
     assert total == pytest.approx(robot.links * robot.link_mass, rel=1e-12)
-    box = links["link_1"]
-    # the module less its wheels and the token masses of the joint's three frames
+    box = links["link_2"]
+    # the module less its wheels and the token masses of the three frames of the joint before it
     m = robot.link_mass - robot.wheels_per_link * robot.wheel_mass - 3 * FRAME_MASS
-    assert links["link_7" if robot.links == 7 else "link_12"].inertial.mass == pytest.approx(m + 3 * FRAME_MASS)
+    assert links["link_1"].inertial.mass == pytest.approx(m + 3 * FRAME_MASS)  # no joint before it
     a, b, c = robot.link_length, robot.link_height, robot.link_width
     assert box.inertial.mass == pytest.approx(m)
     assert np.diag(box.inertial.inertia) == pytest.approx([m * (b * b + c * c) / 12, m * (a * a + c * c) / 12,

@@ -1,8 +1,8 @@
 """`helisnake export urdf|mjcf --robot FILE.toml -o FILE`: the robot for other tools.
 
-urdf comes from export/bodies.py's body tree; mjcf is the twin's own model
-(sim/physics/mjcf.py, the one sim://?plant=physics simulates). tests/export
-checks that both give the same link frames, wheels and masses."""
+Both are written from export/bodies.py's body tree: urdf as it stands, mjcf as the twin's
+own model (sim/physics/mjcf.py, the one sim://?plant=physics simulates). tests/export
+checks with independent readers that both give the same link frames, wheels and masses."""
 
 from __future__ import annotations
 

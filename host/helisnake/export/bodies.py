@@ -1,4 +1,4 @@
-"""The robot as a tree of rigid bodies and joints: the one source of its URDF (and any other format).
+"""The robot as a tree of rigid bodies and joints: the one source of its URDF and of the twin's MJCF.
 
 Frames follow model/kinematics.py exactly, so a reader's forward kinematics of
 this tree reproduces `forward_kinematics` link for link:
@@ -15,14 +15,19 @@ this tree reproduces `forward_kinematics` link for link:
   joint angles: servo sign and offset are calibration, not geometry.
 - The wheels hang below each link: the axle (wheel_offset − wheel_radius)
   below the midpoint along −y, so the rim touches the surface wheel_offset
-  below the centre-line, the wheels spread over the track along z (as in the
-  twin's MJCF). One RX-28 drives all of a link's wheels, so `wheel_i` is
-  a continuous joint and its sibling wheels mimic it. Its axis is −z: a positive
-  angle rolls the link along +x, the sign of ServoState.speed for wheels.
+  below the centre-line, the wheels spread over the track along z. One RX-28
+  drives all of a link's wheels, so `wheel_i` is a continuous joint and its
+  sibling wheels mimic it. Its axis is −z: a positive angle rolls the link along
+  +x, the sign of ServoState.speed for wheels.
 
 Mass: `link_mass` is the whole module, so the box carries it less its wheels
-(and the joint frames' token FRAME_MASS); each wheel is a uniform disc, the box
-uniform (as in model/dynamics.py).
+and the token FRAME_MASS of the three frames of the joint leading into it (link 1
+has none): a module is its box and the frames before it. Each wheel is a uniform
+disc, the box uniform (as in model/dynamics.py).
+
+Writers: export/urdf.py writes the tree as it stands; sim/physics/mjcf.py (the twin's
+model) fuses each joint's frames into the link after it (MuJoCo applies one body's hinges
+in sequence) and a link's mimicking wheels into one axle body. Names are the tree's in both.
 """
 
 from __future__ import annotations
@@ -109,10 +114,14 @@ def wheel_joint_name(i: int, w: int = 0) -> str:
     return f"wheel_{i + 1}" if w == 0 else f"wheel_{i + 1}_{w + 1}"
 
 
+def wheel_body_name(i: int, w: int = 0) -> str:
+    """Body name of wheel w of link i (0-based)."""
+    return f"{wheel_joint_name(i, w)}_wheel"
+
+
 def wheel_positions(robot: Robot) -> list[Vec3]:
     """Wheel centres in the link frame: the axle (wheel_offset − wheel_radius) below the centre
-    line, the wheels' mid-planes spread evenly over the track along it (the twin's MJCF puts
-    them at the same places: sim/physics/mjcf.py, checked by tests/export)."""
+    line, the wheels' mid-planes spread evenly over the track along it."""
     n = robot.wheels_per_link
     y = -(robot.wheel_offset - robot.wheel_radius)
     zs = [0.0] if n == 1 else [robot.wheel_track * (w / (n - 1) - 0.5) for w in range(n)]
@@ -140,8 +149,8 @@ def body_tree(robot: Robot) -> BodyTree:
     bodies: list[Body] = []
     joints: list[Joint] = []
     for i in range(robot.links):
-        # the joint after link i (every link but the last) carries three frames of the module's mass
-        bodies.append(Body(link_name(i), box(3 if i < robot.links - 1 else 0), Box((a, b, c))))
+        # the joint before link i (every link but the first) carries three frames of its module's mass
+        bodies.append(Body(link_name(i), box(3 if i > 0 else 0), Box((a, b, c))))
     for j in range(robot.links - 1):
         parent = link_name(j)
         for k, axis in enumerate(AXES):
@@ -159,8 +168,8 @@ def body_tree(robot: Robot) -> BodyTree:
     for i in range(robot.links):
         for w, pos in enumerate(wheel_positions(robot)):
             name = wheel_joint_name(i, w)
-            bodies.append(Body(f"{name}_wheel", wheel, Cylinder(r, h)))
-            joints.append(Joint(name, "continuous", link_name(i), f"{name}_wheel", pos, WHEEL_AXIS,
+            bodies.append(Body(wheel_body_name(i, w), wheel, Cylinder(r, h)))
+            joints.append(Joint(name, "continuous", link_name(i), wheel_body_name(i, w), pos, WHEEL_AXIS,
                                 robot.wheel_stall_torque, robot.wheel_no_load_speed,
                                 mimic=None if w == 0 else wheel_joint_name(i, 0)))
     return BodyTree(robot.name, tuple(bodies), tuple(joints))

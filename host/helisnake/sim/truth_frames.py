@@ -19,12 +19,13 @@ def plant_frames(plant: Any) -> LinkFrames | None:
     """Link frames of the plant behind a simulated port (sim.port.SimulatedPort.plant)."""
     if isinstance(plant, PlantHook):
         return plant.plant.frames()
-    from helisnake.sim.physics.twin import TO_WORLD, Twin  # mujoco is loaded when a twin exists
+    from helisnake.sim.physics.mjcf import Names  # mujoco is loaded when a twin exists
+    from helisnake.sim.physics.twin import TO_WORLD, Twin
 
     if not isinstance(plant, Twin) or plant.released_at is None:
         return None
     m, d = plant.model, plant.data
-    ids = [m.body(f"link{i}").id for i in range(plant.robot.links)]
+    ids = [m.body(Names.link(i)).id for i in range(plant.robot.links)]
     to_pole = TO_WORLD.T
     rotations = np.einsum("ij,kjl->kil", to_pole, d.xmat[ids].reshape(-1, 3, 3))
     return LinkFrames(rotations=rotations, midpoints=d.xpos[ids] @ to_pole.T)

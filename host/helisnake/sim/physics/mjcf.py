@@ -8,20 +8,23 @@ actuators); scene_mjcf is the world it stands in (the floor and the pole), which
 includes the robot's document as ROBOT_FILE, as a Menagerie scene.xml includes its
 robot. scene_model compiles the two together.
 
-Frames follow helisnake's link frame (model/kinematics.py): link x along the
-link (the rolling direction), y away from the pole (the wheels touch at
-−wheel_offset along y), z along the axle. Each link body has its origin at the
-link midpoint; link k+1 is a child of link k, with its three hinges at the
-joint, L/2 behind its midpoint, about x, z, y in that order. MuJoCo applies the
-hinges of one body in sequence, so they compose to Rx(α)·Rz(β)·Ry(γ): the
-paper's x'z'y' order. Link 0 carries a free joint (the base). World z is up;
-the pole stands on the floor at the origin.
+The robot's bodies are export/bodies.py's tree, the one the URDF is written from: its
+frames, sizes, masses, joint axes and names. MuJoCo applies the hinges of one body in
+sequence, so each robot joint's three revolute joints and the frames between them fuse
+into the body of the link after it (its hinges at the joint, L/2 behind its midpoint,
+about x, z, y: Rx(α)·Rz(β)·Ry(γ), the paper's x'z'y' order), the frames' token mass into
+its box; a link's driven wheel and the wheels that mimic it fuse into one axle body, at
+the middle of its wheels, whose hinge is the driven wheel's joint. Link frames are
+model/kinematics.py's (link x along the link, y away from the pole, z along the axle).
+The first link carries a free joint (the base). World z is up; the pole stands on the
+floor at the origin. The joints carry no range: a DX-117's angle limits clamp its goal
+(the twin's servo law reads them from the registers); they are not hard stops.
 
-Names (Names below is their one home): bodies link{i} and axle{i}; hinges
-joint{k}_roll / joint{k}_pitch / joint{k}_yaw between link k and k+1, and
-axle{i} (positive turns roll the link along +x); actuators named after their
-joints; geoms link{i}_box, wheel{i}_{j}_rim (a wheel's mass), wheel{i}_{j} (its
-contact); pole and floor.
+Names are the tree's (Names below looks them up by index): bodies link_{i}, hinges
+joint_{k}_roll / _pitch / _yaw and wheel_{i} (the axle's hinge: positive turns roll the
+link along +x), actuators named after their joints; geoms link_{i}_box, wheel_{i}_wheel
+and wheel_{i}_2_wheel (a wheel's contact) with `_rim` (its mass); the axle body
+wheel_{i}_axle; pole and floor.
 
 Contact: COLLISION names who touches whom, once (wheels the pole and the floor,
 boxes the floor only). Friction combines by maximum, so the robot's geoms carry
@@ -33,11 +36,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeVar
 
 import mujoco
 import numpy as np
 
-from helisnake.model.robot import AXES, Robot
+from helisnake.export.bodies import Body, BodyTree, Box, Cylinder, Joint, body_tree, joint_name, link_name, \
+    wheel_body_name, wheel_joint_name
+from helisnake.model.robot import Robot
 from helisnake.sim.physics.pole import Pole
 from helisnake.sim.physics.tuning import CONTACT_TIME, TIMESTEP
 from helisnake.sim.physics.servos import WHEEL_KV
@@ -50,10 +56,12 @@ FLOOR_HALF_SIZE = 5.0  # m, the floor plane's half extent
 TAPER_SEGMENTS = 128  # facets of a tapered pole's mesh (a straight pole is an exact cylinder)
 GRAVITY = 9.80665
 ROBOT_FILE = "robot.xml"  # the name the scene includes the robot's document by
+T = TypeVar("T")
 
 
 class Names:
-    """The model's element names (module docstring); the twin and the tests look them up here."""
+    """The model's element names (module docstring): the tree's, by index; the twin and the
+    tests look them up here."""
 
     BASE = "base"
     POLE = "pole"
@@ -61,30 +69,35 @@ class Names:
 
     @staticmethod
     def link(i: int) -> str:
-        return f"link{i}"
+        return link_name(i)
 
     @staticmethod
     def link_box(i: int) -> str:
-        return f"link{i}_box"
+        return link_name(i) + BOX_SUFFIX
 
     @staticmethod
     def joint(k: int, axis: str) -> str:
         """The hinge (and its motor) about `axis` between link k and link k+1."""
-        return f"joint{k}_{axis}"
+        return joint_name(k, axis)
 
     @staticmethod
     def axle(i: int) -> str:
-        """Link i's axle: its body, its hinge and the hinge's velocity actuator."""
-        return f"axle{i}"
+        """Link i's axle hinge and its velocity actuator: the driven wheel's joint."""
+        return wheel_joint_name(i)
 
     @staticmethod
     def wheel(i: int, j: int) -> str:
         """Wheel j of link i: its contact geom."""
-        return f"wheel{i}_{j}"
+        return wheel_body_name(i, j)
 
     @staticmethod
     def wheel_rim(i: int, j: int) -> str:
-        return f"wheel{i}_{j}_rim"
+        return wheel_body_name(i, j) + RIM_SUFFIX
+
+
+BOX_SUFFIX = "_box"  # a link's box geom: its body's name and this
+RIM_SUFFIX = "_rim"  # a wheel's mass geom (its contact geom is named as its body)
+AXLE_SUFFIX = "_axle"  # a link's axle body: its driven wheel joint's name and this
 
 
 # Collision bits, named once. A robot part has its own bit as contype; a scene part lists
@@ -119,26 +132,18 @@ def _f(*v: float) -> str:
     return " ".join(f"{x:.12g}" for x in v)
 
 
-def _masses(robot: Robot, mass_scale: float) -> tuple[float, float]:
-    """kg of a link's box (the module less its wheels) and of one wheel."""
-    wheel = robot.wheel_mass * mass_scale
-    return robot.link_mass * mass_scale - robot.wheels_per_link * wheel, wheel
+def _one(values: list[T], what: str) -> T:
+    """The value a `<default>` class states once for all its elements."""
+    if len(set(values)) != 1:
+        raise ValueError(f"the body tree's {what} differ from joint to joint: {sorted(set(values))}")
+    return values[0]
 
 
-def wheel_positions(robot: Robot) -> np.ndarray:
-    """Each wheel's mid-plane along the axle (link z), m: spread evenly over the track."""
-    n = robot.wheels_per_link
-    return np.zeros(1) if n == 1 else np.linspace(-0.5 * robot.wheel_track, 0.5 * robot.wheel_track, n)
-
-
-def axle_height(robot: Robot) -> float:
-    """Link y of the axle: the wheels touch the surface wheel_offset below the centre line."""
-    return -(robot.wheel_offset - robot.wheel_radius)
-
-
-def _defaults(robot: Robot) -> list[str]:
+def _defaults(robot: Robot, tree: BodyTree) -> list[str]:
     """The robot's `<default>` classes: one per kind of part."""
-    d_joint = robot.joint_stall_torque / robot.joint_max_speed
+    hinges = [j for j in tree.joints if j.kind == "revolute"]
+    d_joint = _one([j.effort / j.velocity for j in hinges], "joint damping (effort / velocity)")
+    axle = _one([j.axis for j in tree.joints if j.kind == "continuous"], "wheel axes")
     arm = f'armature="{robot.servo_armature:.12g}"'
     return [
         '  <default>',
@@ -149,7 +154,7 @@ def _defaults(robot: Robot) -> list[str]:
         f'    <default class="joint_servo"><joint type="hinge" damping="{d_joint:.12g}" {arm}/></default>',
         # the wheels' speed loop and gearbox friction are the twin's (servos.py)
         '    <default class="wheel">',
-        f'      <joint type="hinge" axis="0 0 -1" {arm}/>',
+        f'      <joint type="hinge" axis="{_f(*axle)}" {arm}/>',
         f'      <velocity kv="{WHEEL_KV:.12g}"/>',
         # the contact is a sphere of the wheel's radius at its centre: on a pole it touches
         # where the rim would (the wheel's plane holds the radial direction), and
@@ -162,55 +167,101 @@ def _defaults(robot: Robot) -> list[str]:
     ]
 
 
-def _link(robot: Robot, i: int, box_mass: float, wheel_mass: float, indent: str) -> list[str]:
-    L = robot.link_length
-    out = []
-    if i == 0:
-        out.append(f'{indent}<body name="{Names.link(0)}">')
-        out.append(f'{indent}  <freejoint name="{Names.BASE}"/>')
-    else:
-        out.append(f'{indent}<body name="{Names.link(i)}" pos="{_f(L, 0, 0)}">')
-        for axis, vec in zip(AXES, ((1, 0, 0), (0, 0, 1), (0, 1, 0)), strict=True):
-            out.append(f'{indent}  <joint name="{Names.joint(i - 1, axis)}" class="joint_servo" '
-                       f'pos="{_f(-L / 2, 0, 0)}" axis="{_f(*vec)}"/>')
-    out.append(f'{indent}  <geom name="{Names.link_box(i)}" class="link" '
-               f'size="{_f(L / 2, robot.link_height / 2, robot.link_width / 2)}" mass="{box_mass:.12g}"/>')
-    # the next link before this link's axle: the joint hinges then take consecutive qpos
-    # entries (7..), the axles the last ones, so the twin reads them as slices
-    if i + 1 < robot.links:
-        out += _link(robot, i + 1, box_mass, wheel_mass, indent + "  ")
-    out.append(f'{indent}  <body name="{Names.axle(i)}" childclass="wheel" pos="{_f(0, axle_height(robot), 0)}">')
-    out.append(f'{indent}    <joint name="{Names.axle(i)}"/>')
-    for j, z in enumerate(wheel_positions(robot)):
-        out.append(f'{indent}    <geom name="{Names.wheel_rim(i, j)}" class="wheel_rim" pos="{_f(0, 0, z)}" '
-                   f'size="{_f(robot.wheel_radius, robot.wheel_width / 2)}" mass="{wheel_mass:.12g}"/>')
-        out.append(f'{indent}    <geom name="{Names.wheel(i, j)}" class="wheel_contact" pos="{_f(0, 0, z)}" '
-                   f'size="{robot.wheel_radius:.12g}"/>')
-    out.append(f'{indent}  </body>')
-    out.append(f'{indent}</body>')
-    return out
+def _add(*vs: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(sum(c) for c in zip(*vs, strict=True))
+
+
+class _Writer:
+    """The tree's bodies as MuJoCo bodies (module docstring: what fuses into what)."""
+
+    def __init__(self, tree: BodyTree, mass_scale: float) -> None:
+        self.scale = mass_scale
+        self.bodies = {b.name: b for b in tree.bodies}
+        self.kids: dict[str, list[Joint]] = {}
+        for j in tree.joints:
+            self.kids.setdefault(j.parent, []).append(j)
+
+    def _mass(self, body: Body) -> float:
+        return 0.0 if body.inertial is None else body.inertial.mass * self.scale
+
+    def link(self, name: str, indent: str, joint: Joint | None = None) -> list[str]:
+        """The link `name`; `joint` the first of the chain that leads into it (None: the base)."""
+        body, mass, hinges = self.bodies[name], 0.0, []
+        if joint is None:
+            out = [f'{indent}<body name="{name}">', f'{indent}  <freejoint name="{Names.BASE}"/>']
+        else:
+            # follow the chain: hinges and the frames between them, to the link they lead to
+            pos: tuple[float, ...] = (0.0, 0.0, 0.0)
+            while True:
+                pos = _add(pos, joint.origin)
+                if joint.kind != "fixed":
+                    hinges.append((joint, pos))
+                if joint.child == name:
+                    break
+                mass += self._mass(self.bodies[joint.child])
+                (joint,) = self.kids[joint.child]
+            out = [f'{indent}<body name="{name}" pos="{_f(*pos)}">']
+            for h, at in hinges:  # each hinge where the chain put it, seen from the link
+                out.append(f'{indent}  <joint name="{h.name}" class="joint_servo" '
+                           f'pos="{_f(*_add(at, tuple(-x for x in pos)))}" axis="{_f(*h.axis)}"/>')
+        assert isinstance(body.geometry, Box)
+        out.append(f'{indent}  <geom name="{name}{BOX_SUFFIX}" class="link" '
+                   f'size="{_f(*(0.5 * x for x in body.geometry.size))}" mass="{mass + self._mass(body):.12g}"/>')
+        kids = self.kids.get(name, [])
+        # the next link before this link's axle: the joint hinges then take consecutive qpos
+        # entries (7..), the axles the last ones, so the twin reads them as slices
+        for j in kids:
+            if j.kind == "revolute":
+                out += self.link(self._leads_to(j), indent + "  ", j)
+        for j in kids:
+            if j.kind == "continuous" and j.mimic is None:
+                out += self.axle(j, [w for w in kids if w is j or w.mimic == j.name], indent + "  ")
+        out.append(f'{indent}</body>')
+        return out
+
+    def _leads_to(self, joint: Joint) -> str:
+        """The link a joint chain ends in (the first body with a shape)."""
+        while self.bodies[joint.child].geometry is None:
+            (joint,) = self.kids[joint.child]
+        return joint.child
+
+    def axle(self, driven: Joint, wheels: list[Joint], indent: str) -> list[str]:
+        """One axle body for a driven wheel and its mimics, at the middle of their centres."""
+        mid = tuple(sum(c) / len(wheels) for c in zip(*(w.origin for w in wheels), strict=True))
+        out = [f'{indent}<body name="{driven.name}{AXLE_SUFFIX}" childclass="wheel" pos="{_f(*mid)}">',
+               f'{indent}  <joint name="{driven.name}"/>']
+        for w in wheels:
+            body = self.bodies[w.child]
+            assert isinstance(body.geometry, Cylinder)
+            at = _f(*_add(w.origin, tuple(-x for x in mid)))
+            out.append(f'{indent}  <geom name="{body.name}{RIM_SUFFIX}" class="wheel_rim" pos="{at}" '
+                       f'size="{_f(body.geometry.radius, 0.5 * body.geometry.length)}" '
+                       f'mass="{self._mass(body):.12g}"/>')
+            out.append(f'{indent}  <geom name="{body.name}" class="wheel_contact" pos="{at}" '
+                       f'size="{body.geometry.radius:.12g}"/>')
+        out.append(f'{indent}</body>')
+        return out
 
 
 def robot_mjcf(robot: Robot, *, mass_scale: float = 1.0, timestep: float = TIMESTEP) -> str:
     """The robot's MJCF document, without a scene: see the module docstring.
     mass_scale multiplies every mass (and so every inertia)."""
-    box_mass, wheel_mass = _masses(robot, mass_scale)
+    tree = body_tree(robot)
     lines = [
-        f'<mujoco model="{robot.name}">',
+        f'<mujoco model="{tree.name}">',
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{timestep:.12g}" integrator="implicitfast" cone="elliptic" '
         f'impratio="{IMPRATIO}" gravity="{_f(0, 0, -GRAVITY)}"/>',
-        *_defaults(robot),
+        *_defaults(robot, tree),
         '  <worldbody>',
-        *_link(robot, 0, box_mass, wheel_mass, "    "),
+        *_Writer(tree, mass_scale).link(tree.bodies[0].name, "    "),
         '  </worldbody>',
         '  <actuator>',
     ]
-    for k in range(robot.links - 1):
-        for axis in AXES:
-            lines.append(f'    <motor name="{Names.joint(k, axis)}" joint="{Names.joint(k, axis)}"/>')
-    for i in range(robot.links):
-        lines.append(f'    <velocity name="{Names.axle(i)}" class="wheel" joint="{Names.axle(i)}"/>')
+    hinges = {j.name for j in tree.joints if j.kind == "revolute"}
+    for name in tree.servo_joints:  # the servo table's order: every joint axis, then every wheel
+        lines.append(f'    <motor name="{name}" joint="{name}"/>' if name in hinges else
+                     f'    <velocity name="{name}" class="wheel" joint="{name}"/>')
     lines += ['  </actuator>', '</mujoco>']
     return "\n".join(lines) + "\n"
 
