@@ -6,8 +6,8 @@
 SWEEP_SPEC ?= bench/sweep.toml
 SWEEP_OUT ?= out/sweep
 SWEEP_WORKERS ?= 2
-BENCH_TARGETS += bench-sweep
-.PHONY: sweep bench-sweep
+BENCH_TARGETS += bench-sweep bench-sensitivity
+.PHONY: sweep bench-sweep bench-sensitivity
 sweep: setup native
 	@mkdir -p $(dir $(SWEEP_OUT))
 	$(VENV)/bin/helisnake sweep $(SWEEP_SPEC) -o $(SWEEP_OUT).parquet --workers $(SWEEP_WORKERS) --resume
@@ -15,3 +15,8 @@ sweep: setup native
 
 bench-sweep: setup native
 	$(PY) -m pytest bench/test_bench_sweep.py -q -s -p no:cacheprovider -o timeout=1200
+
+# bench-sensitivity: the closed-loop grip at 0.7, 1, 1.3 times the twin's deadband, punch and
+# contact softness (bench/sens-*.toml, issue 16 §5): no outcome flips, each the committed one
+bench-sensitivity: setup native
+	$(PY) -m pytest bench/test_bench_sensitivity.py -q -s -p no:cacheprovider -o timeout=2400
