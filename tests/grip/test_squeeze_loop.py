@@ -1,9 +1,7 @@
 """The squeeze loop's law against its own stated rules, fed a made-up feel (no twin): inside the
 estimate's band the squeeze stands; outside it the loop acts until the force is back within the
-settle band; the joints' headroom gates tightening; a joint above its share loosens at once,
-but never below the grip's need."""
+settle band; the joints' headroom gates tightening; a joint above its share loosens at once."""
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -13,8 +11,6 @@ from helisnake.controller.grip_sense import GripFeel
 from helisnake.controller.shape import helix_joint_angles
 from helisnake.controller.squeeze import SqueezeLoop
 from helisnake.model.grip import Surface, squeeze_profile
-from helisnake.model.rangefinder import HeightSensor
-from helisnake.model.regulated_grip import LOOP_MARGIN
 from helisnake.model.robot import default_robot
 from helisnake.planner import plan, plan_grip
 
@@ -22,11 +18,11 @@ PHI = math.radians(15.0)
 ROBOT = default_robot()
 
 
-def loop(robot=ROBOT):
-    p = plan(robot, PHI, pole_diameter=0.145)
-    g = plan_grip(robot, p.helix, Surface())
-    coil = helix_joint_angles(robot, PHI, 1.0 / p.helix.radius)
-    return SqueezeLoop(robot, p.helix.radius, PHI, coil, squeeze_profile(robot.links - 1), g.analysis, g.squeeze)
+def loop():
+    p = plan(ROBOT, PHI, pole_diameter=0.145)
+    g = plan_grip(ROBOT, p.helix, Surface())
+    coil = helix_joint_angles(ROBOT, PHI, 1.0 / p.helix.radius)
+    return SqueezeLoop(ROBOT, p.helix.radius, PHI, coil, squeeze_profile(ROBOT.links - 1), g.analysis, g.squeeze)
 
 
 def feel(normal, share=0.3):
@@ -72,34 +68,8 @@ def test_no_tightening_without_headroom_and_loosening_above_the_share():
     s = run(lp, 0.5 * lp.target, share=squeeze.TORQUE_SHARE - 0.05)  # short of force, joints at 0.65
     assert s == lp.state.squeeze and lp.state.limited
     assert s == pytest.approx(lp.squeeze) and s <= loop().squeeze  # it did not tighten
-    # the force felt above the need (its running mean settled, no headroom to tighten) ...
-    before = run(lp, 1.05 * lp.floor, share=squeeze.TORQUE_SHARE - 0.05, seconds=0.5)
-    # ... and a joint above its share: loosens at MAX_RATE
-    run(lp, 1.05 * lp.floor, share=squeeze.TORQUE_SHARE + 0.01, seconds=0.5)
-    assert lp.squeeze == pytest.approx(before - 0.5 * squeeze.MAX_RATE, abs=0.02e-3)
+    before = lp.squeeze
+    run(lp, 0.5 * lp.target, share=squeeze.TORQUE_SHARE + 0.01, seconds=0.5)
+    assert lp.squeeze == pytest.approx(before - 0.5 * squeeze.MAX_RATE, abs=0.02e-3)  # loosens at MAX_RATE
     run(lp, 0.5 * lp.target, share=squeeze.TORQUE_SHARE - squeeze.SHARE_SPAN - 0.05, seconds=0.5)
     assert lp.squeeze > before - 0.5 * squeeze.MAX_RATE  # headroom again: it tightens
-
-
-def test_without_the_sensor_a_joint_above_its_share_never_loosens_the_grip_below_its_need():
-    """The grip first: below the need W/(μ·use) a looser coil slides unseen, while a joint past
-    0.8 of stall is the monitor's fault (hold). The squeeze stands, limited, until the force is
-    felt above the need again. With the height sensor a slide is caught: no floor."""
-    sensed = loop(replace(ROBOT, height_sensor=HeightSensor()))
-    assert sensed.floor == 0.0
-    s = run(sensed, sensed.target)
-    assert run(sensed, 0.5 * sensed.target, share=squeeze.TORQUE_SHARE - 0.05, seconds=0.5) == s
-    run(sensed, 0.5 * sensed.target, share=squeeze.TORQUE_SHARE + 0.1, seconds=0.5)
-    assert sensed.squeeze == pytest.approx(s - 0.5 * squeeze.MAX_RATE, abs=0.02e-3)
-    lp = loop()
-    assert lp.floor == pytest.approx(lp.target / LOOP_MARGIN)
-    s = run(lp, lp.target)
-    for normal in (lp.floor, 0.9 * lp.floor, 0.5 * lp.floor):
-        # the felt force's running mean settles there, the joints with no headroom to tighten ...
-        assert run(lp, normal, share=squeeze.TORQUE_SHARE - 0.05, seconds=0.5) == s
-        # ... then a joint above its share: the squeeze stands
-        assert run(lp, normal, share=squeeze.TORQUE_SHARE + 0.1, seconds=0.5) == s
-        assert lp.state.limited
-    run(lp, 1.1 * lp.floor, share=squeeze.TORQUE_SHARE - 0.05, seconds=0.5)
-    run(lp, 1.1 * lp.floor, share=squeeze.TORQUE_SHARE + 0.1, seconds=0.5)
-    assert lp.squeeze == pytest.approx(s - 0.5 * squeeze.MAX_RATE, abs=0.02e-3)

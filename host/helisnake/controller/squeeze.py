@@ -31,16 +31,6 @@ wheels skid sideways and let it go. While the most loaded joint's duty is above 
 the squeeze loosens at MAX_RATE; it tightens again only once that duty is below
 TORQUE_SHARE − SHARE_SPAN, so that it does not press the joints it just relieved back up to
 the monitor's 0.8.
-
-Without the height sensor the grip comes before the joints: the squeeze never loosens for a
-joint while the felt force is at or below the need W / (μ · use). A joint that then climbs to
-0.8 of stall is the monitor's fault, which ends in hold; a grip loosened below its need is a
-slide the servos do not see. On the twin, loosening for a joint at 0.72 took the paper's coil
-(the joints' deadband 0.7 of the maker's) from 50 to 37 N, and it slid 2.2 cm while driving;
-on a 0.17 m pole at μ 0.9 the coil slid 4–16 cm with no fault at every deadband, punch and
-contact softness tried (plant; sim/physics/README.md "Convergence and sensitivity"). With
-the sensor a slide is seen (the climb holds and tightens), so the joints keep their way: there
-the floor cost the paper's climb a roll joint at 0.88 of stall.
 """
 
 from __future__ import annotations
@@ -88,9 +78,6 @@ class SqueezeLoop:
         self.robot, self.radius, self.pitch = robot, radius, pitch
         self.coil, self.profile = coil, np.asarray(profile, dtype=float)[:, None]
         self.target = loop_target(grip)
-        # N: the least felt force the loop loosens to for a joint: the need W / (μ · use) where
-        # no sensor would see the slide below it
-        self.floor = grip.normal_required if robot.height_sensor is None else 0.0
         # N per m of squeeze: the analysis' k C
         self.gain = grip.stiffness * coil_compliance(robot, pitch, radius, profile).normal_per_stiffness
         self.squeeze = squeeze
@@ -122,7 +109,7 @@ class SqueezeLoop:
             self._acting = False
         rate = 0.0
         if share > TORQUE_SHARE:
-            rate = -MAX_RATE if normal > self.floor else 0.0  # the grip first: the monitor guards the joint
+            rate = -MAX_RATE
         elif self._acting:
             fastest = MAX_RATE * (2.0 if normal < 0.5 * self.target else 1.0)  # far from it: close faster
             rate = float(np.clip(error / self.gain / TIME_CONSTANT, -fastest, fastest))
