@@ -17,6 +17,7 @@ from helisnake.link import BridgeClient
 from helisnake.model.grip import Surface, squeeze_profile
 from helisnake.model.robot import default_robot
 from helisnake.planner import plan, plan_grip
+from helisnake.sim.physics.mjcf import Names
 from helisnake.sim.port import simulated
 from tests.physics.conftest import PHI, Rig
 
@@ -27,13 +28,15 @@ THRESHOLD = 0.8 * STALL  # the monitor's default --max-load
 def link_normal_forces(twin):
     """N pressing each link's wheels on the pole, from the twin's contacts."""
     m, d = twin.model, twin.data
+    link_of = {m.geom(Names.wheel(i, j)).id: i for i in range(twin.robot.links)
+               for j in range(twin.robot.wheels_per_link)}
     out, f6 = np.zeros(twin.robot.links), np.zeros(6)
     for i in range(d.ncon):
         c = d.contact[i]
         for pole, wheel in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
             if pole == twin.at.pole_geom and wheel in twin.at.wheel_geoms:
                 mujoco.mj_contactForce(m, d, i, f6)
-                out[int(m.geom(wheel).name[len("wheel"):].split("_")[0])] += f6[0]
+                out[link_of[wheel]] += f6[0]
     return out
 
 
