@@ -133,7 +133,7 @@ class ClimbPlan:
     settle_timeout: float = 3.0  # s after a shape trajectory ends before it is a fault
     on_sensor_loss: str = choice_option("on_sensor_loss").default  # "hold" or "odometry"
     given_pole: str = choice_option("given_pole").default  # "trust" or "feel" (the CLI's; pole_feel.py)
-    wheel_ramp: float = 0.3  # s over which a drive ramps the wheels in and out (0: steps)
+    wheel_ramp: float = 0.6  # s over which a drive ramps the wheels in and out (0: steps)
     grip_loop: bool = True  # after the grip, regulate the squeeze on the felt force (squeeze.py);
     # False: hold the commanded squeeze (open loop). Needs the grip analysis.
     auto_speed: bool = False  # climb at the thermally constrained speed (thermal.AutoSpeed), re-chosen
@@ -638,8 +638,7 @@ class Climber:
         fault = None
         while self.link.ranges and fault is None:
             r = self.link.ranges.popleft()
-            standing = self._phase == PhaseName.SETTLE
-            if standing or h.started:
+            if self._zeroing_height() or h.started:
                 fault = h.reading(r, r.time - self._origin, self.odometry)
         if fault is None:
             fault = h.check_loss(now)
@@ -742,6 +741,14 @@ class Climber:
         while self._now() < t_end:
             self._send_drive()
             self._cycle(1.0 / self.plan.rate)
+        self._start_height()
+
+    def _zeroing_height(self) -> bool:
+        """The robot stands where the height sensor's readings are height 0 (before start())."""
+        return self._phase == PhaseName.SETTLE
+
+    def _start_height(self) -> None:
+        """Height 0 is the range read standing; with none, the sensor is lost (held, or odometry)."""
         if self.height is not None and not self.height.started:
             fault = self.height.start(self._now(), self.odometry)
             if fault is not None and self.plan.on_sensor_loss == "odometry":

@@ -93,6 +93,21 @@ class SqueezeLoop:
         tight = helix_joint_angles(self.robot, self.pitch, 1.0 / (self.radius - self.squeeze))
         return self.coil + self.profile * (tight - self.coil)
 
+    def hold_from(self, goals: np.ndarray) -> float:
+        """Start from the coil the joints already hold (`goals`, (n-1, 3) rad): the squeeze whose
+        goals are nearest them (least squares, a few Newton steps), within the loop's range."""
+        goals = np.asarray(goals, dtype=float)
+        s, h = self.squeeze, 1e-4
+        for _ in range(3):
+            self.squeeze = s
+            g0 = self.goals()
+            self.squeeze = s + h
+            slope = (self.goals() - g0) / h
+            s = float(np.clip(s + np.sum((goals - g0) * slope) / np.sum(slope * slope), 0.0, self.max_squeeze))
+        self.squeeze = s
+        self.state = SqueezeState(s, self.target, math.nan, False)
+        return s
+
     def step(self, t: float, feel: GripFeel) -> float:
         """Advance the loop to time t with the latest feel; the squeeze to command (m)."""
         dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
