@@ -208,15 +208,17 @@ def test_odometry_keeps_up_with_the_plant(climb):
     pitch: goals in whole servo units make it 15.10°, not 15°, 0.66% more climb per turn."""
     import csv
 
+    from helisnake.controller.climber import ClimbPlan
+
     rc, s, log = climb("sim://", 0.3)
     assert rc == 0
     rows = list(csv.DictReader(log.open()))
     climb_rows = [r for r in rows if r["phase"] == "climb"]
     hold_rows = [r for r in rows if r["phase"] == "hold"]
-    # measured from the first cycle: the wheels ramp in over 0.3 s (ClimbPlan.wheel_ramp), and
+    # measured from the first cycle: the wheels ramp in over ClimbPlan.wheel_ramp, and
     # odometry counts them at their command there, not at a stale 0
     t0 = float(climb_rows[0]["t_s"])
-    ramp = [r for r in climb_rows if float(r["t_s"]) < t0 + 0.3]
+    ramp = [r for r in climb_rows if float(r["t_s"]) < t0 + ClimbPlan.wheel_ramp]
     unit = 0.111 * 2 * 3.141592653589793 / 60  # rad/s, one Moving Speed unit
     assert all(abs(float(r["wheel_meas_rad_s"]) - float(r["wheel_cmd_rad_s"])) <= unit for r in ramp)
     assert float(ramp[-1]["wheel_meas_rad_s"]) > 1.2 > float(ramp[len(ramp) // 2]["wheel_meas_rad_s"]) > 0.4

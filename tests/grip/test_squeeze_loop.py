@@ -73,3 +73,19 @@ def test_no_tightening_without_headroom_and_loosening_above_the_share():
     assert lp.squeeze == pytest.approx(before - 0.5 * squeeze.MAX_RATE, abs=0.02e-3)  # loosens at MAX_RATE
     run(lp, 0.5 * lp.target, share=squeeze.TORQUE_SHARE - squeeze.SHARE_SPAN - 0.05, seconds=0.5)
     assert lp.squeeze > before - 0.5 * squeeze.MAX_RATE  # headroom again: it tightens
+
+
+@pytest.mark.parametrize("held", [0.0015, 0.002, 0.0031])
+def test_it_starts_from_the_squeeze_the_goals_hold(held):
+    """A descent starts from the joints' goals as a climb left them (controller/descend.py): the
+    loop finds the squeeze of that coil, from the goals alone, and goes on from there."""
+    lp = loop()
+    ref = loop()
+    ref.squeeze = held
+    goals = ref.goals()
+    assert lp.squeeze != held
+    assert lp.hold_from(goals) == pytest.approx(held, abs=1e-6)
+    assert np.allclose(lp.goals(), goals, atol=1e-6)
+    # whole position units (0.29°) still give it within a tenth of a millimetre
+    units = np.round(goals / math.radians(300 / 1024)) * math.radians(300 / 1024)
+    assert loop().hold_from(units) == pytest.approx(held, abs=1e-4)

@@ -15,9 +15,11 @@ from helisnake.controller.climber import Climber, ClimbPlan
 from helisnake.controller.descend import Descender
 from helisnake.link import BridgeClient
 from helisnake.model.grip import Surface
+from helisnake.controller.height import HeightSource
 from helisnake.model.rangefinder import HeightSensor
 from helisnake.model.robot import default_robot
 from helisnake.planner import plan, plan_grip
+from helisnake.servo.mapping import goal_positions
 from helisnake.sim.port import simulated
 
 PHI = math.radians(15.0)
@@ -28,7 +30,8 @@ _RUNS: dict[float, dict] = {}
 
 def climb_and_descend(pole, sensor=False):
     """Rows of (t, phase, plant height, plant ΣN, estimated ΣN, estimated diameter, |wheel τ| max,
-    |joint τ| max) and the two results; cached per pole and sensor."""
+    |joint τ| max, the joints' goals in position units) and the two results; cached per pole
+    and sensor."""
     if (pole, sensor) in _RUNS:
         return _RUNS[pole, sensor]
     robot = replace(default_robot(), height_sensor=HeightSensor()) if sensor else default_robot()
@@ -43,7 +46,7 @@ def climb_and_descend(pole, sensor=False):
             if st.released and c.grip is not None:
                 rows.append((c.t, str(c.phase), st.height, st.normal_force, c.grip.normal_force,
                              c.grip.pole_diameter, float(np.abs(st.wheel_torque).max()),
-                             float(np.abs(st.joint_torque).max())))
+                             float(np.abs(st.joint_torque).max()), goal_positions(robot, c.joint_goal)))
 
         p = ClimbPlan(pole, PHI, 1 / 60, HEIGHT, squeeze=g.squeeze, compliance_slope=g.slope)
         up = Climber(link, robot, p, observer=watch, grip=g.analysis).run()
@@ -67,20 +70,37 @@ def phase_rows(run, name, which=0):
 POLES = [0.145, 0.12, 0.2]
 
 
-SKIDS = ("by odometry alone: driving winds the coil up and its wheels skid sideways under the weight, "
-         "up and down alike (sim/physics/README.md); the descent ends {} cm below the start (plant)")
+# The 0.2 m pole's coil slides 5 mm settling (its plan, 7 mm at slope 8, holds a joint at 0.87 of
+# stall; the loop loosens it as the weight comes on) and slips on the way down: its joints wind up
+# to the loop's 0.7 of stall and let go at once (4–8 mm in 0.2 s, plant). The grip, not the descent.
+POLE_02_DESCENT = pytest.mark.xfail(strict=True, reason=(
+    "0.2 m by odometry alone: the wound-up coil slips 4-8 mm at once on the way down; the descent "
+    "ends 11.5 mm below the start (plant)"))
 
 
-@pytest.mark.parametrize("pole", [pytest.param(0.145, marks=pytest.mark.xfail(strict=True, reason=SKIDS.format(1.3))),
-                                  0.12,
-                                  pytest.param(0.2, marks=pytest.mark.xfail(strict=True, reason=SKIDS.format(1.6)))])
+@pytest.mark.parametrize("pole", [0.145, 0.12, 0.17, pytest.param(0.2, marks=POLE_02_DESCENT)])
 def test_climbs_and_descends_to_the_start_without_a_fault(pole):
+    """By odometry alone. Each stop of the wheels lost 2–3 mm on the twin when they ramped over
+    0.3 s (the wound-up coil lets go as they slow, and slips): the paper's pole came back 13.2 mm
+    below its start; over 0.6 s 5.4 mm (plant)."""
     run = climb_and_descend(pole)
     assert run["up"].ok, [f.message for f in run["up"].faults]
     assert run["down"].ok, [f.message for f in run["down"].faults]
     start = phase_rows(run, "climb")[0][2]
     end = run["rows"][-1][2]
     assert abs(end - start) <= 0.01  # back within 1 cm of where the climb began (plant)
+
+
+@pytest.mark.parametrize("pole", POLES)
+def test_the_descent_starts_from_the_goals_the_climb_left(pole):
+    """Descender reads back the joints' Goal Positions and its squeeze loop starts from the squeeze
+    they hold: from the plan's squeeze instead it re-pressed 7.0 mm where the climb's loop had left
+    7.22 on the 0.2 m pole, a step of the goals with the wheels about to start."""
+    rows = climb_and_descend(pole)["rows"]
+    first = next(i for i, r in enumerate(rows) if r[1] == "descend")
+    held, down = rows[first - 1], rows[first]  # the climb's last hold, the descent's first cycle
+    assert held[1] == "hold"
+    assert np.array_equal(down[8], held[8])  # from the plan's squeeze: a unit off on every pole
 
 
 @pytest.mark.parametrize("pole", POLES)
@@ -133,13 +153,19 @@ def test_the_loop_grips_where_the_planned_squeeze_alone_does_not():
     assert heights[-1] - heights[0] > 0.8 * 0.03  # the plant rose with the odometry
 
 
-@pytest.mark.parametrize("pole", [0.145, 0.12, pytest.param(0.2, marks=pytest.mark.xfail(
-        strict=True, reason="a false fault at the settle: a wheel reads as pushing its link down (the sign check)"))])
+@pytest.mark.parametrize("pole", [0.145, 0.12, 0.17, pytest.param(0.2, marks=pytest.mark.xfail(
+        strict=True, reason="a false fault at the climb's settle: the coil slides 5 mm as its weight comes on, and "
+                            "a lightly pressed wheel reads as pushing its link down (the sign check)"))])
 def test_with_the_height_sensor_it_descends_to_the_start(pole):
-    """The same climb and descent with the height sensor fitted: both close on the measured height."""
+    """The same climb and descent with the height sensor fitted: both close on the measured height.
+    The descent zeroes the sensor standing in hold where it starts (the climb's settle would read
+    the wheels' gearbox friction, left by the climb, as a robot 4 times too heavy), so its way down
+    is measured too."""
     run = climb_and_descend(pole, sensor=True)
     assert run["up"].ok, [f.message for f in run["up"].faults]
     assert run["down"].ok, [f.message for f in run["down"].faults]
+    assert run["down"].height_source == HeightSource.MEASURED
+    assert [p.name for p in run["down"].phases] == ["connect", "check", "hold", "descend", "hold"]
     start = phase_rows(run, "climb")[0][2]
     end = run["rows"][-1][2]
     assert abs(end - start) <= 0.01  # back within 1 cm of where the climb began (plant)
