@@ -5,7 +5,8 @@ This is the way down after a fault left the robot in hold somewhere up the pole
 (`helisnake descend`). It runs the climb's own phases and exit paths (every way
 out ends in HOLD) but starts where a climb ends: there is no wrap. Before any
 motion it checks that the joints really are in the coil the plan describes, since
-driving the wheels of a robot that is not gripping the pole would slide it off.
+driving the wheels of a robot that is not gripping the pole would slide it off, and
+goes on from the goals they hold: the same grip as the climb's.
 """
 
 from __future__ import annotations
@@ -23,7 +24,9 @@ from helisnake.servo.mapping import joint_angles_from_positions
 
 class Descender(Climber):
     """`plan.height` is how far to go down (m, > 0); `plan.descend` asks for the unwrap
-    at the bottom. The pole, pitch and squeeze must be those of the climb."""
+    at the bottom. The pole and pitch must be those of the climb; the squeeze is the one the
+    joints hold (their Goal Positions read back), the plan's only when a servo does not say.
+    With a height sensor it is measured from where the descent starts."""
 
     rises = False  # it goes down: the floor only comes nearer the height sensor
     coil_tolerance = math.radians(5.0)  # rad, joints' distance from the coil accepted as "coiled"
