@@ -98,8 +98,10 @@ def test_papers_climb_at_slope_4_and_2_mm_stays_under_the_load_threshold():
     assert max(peaks) < THRESHOLD
 
 
-@pytest.mark.xfail(strict=True, reason="rated at the maker's 18.5 V (10 % less stall on the full pack), the coil "
-                                       "wound up by driving skids sideways: 0.89 m/min (plant; sim/physics/README.md)")
+@pytest.mark.xfail(strict=True, reason=(
+    "no longer within 10 % at the maker's 18.5 V: held open loop, 2 mm at slope 4 presses 43.5 N (plant), just the "
+    "43.7 N the climb needs (46.5 N rated at 16.8 V), and the coil wound up by driving skids sideways: 0.881 m/min "
+    "(plant, -11.9 %) from 1 s in to the stop, -8.1 % at full speed before the 0.6 s ramp out (sim/physics/README.md)"))
 def test_papers_climb_at_slope_4_and_2_mm_climbs_within_10_percent():
     _, _, heights = papers_climb_at_slope_4_and_2_mm()
     (t0, h0), (t1, h1) = next(x for x in heights if x[0] > heights[0][0] + 1.0), heights[-1]
