@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from helisnake.controller.climber import CheckFailed
+from helisnake.controller.climber import CheckFailed, ClimbPlan
 from helisnake.controller.health import FaultKind
 from helisnake.controller.height import HeightSource
 from helisnake.controller.recorder import height_line
@@ -41,6 +41,9 @@ def test_the_papers_climb_measures_its_height_to_5_mm_at_the_commanded_speed(run
     errors = [abs(c.height - h) for c, h in zip(run.cycles, run.truth) if c.phase == "climb"]
     assert max(errors) <= 0.005
     climb = [(c.t, h) for c, h in zip(run.cycles, run.truth) if c.phase == "climb"]
+    # at cruise, between the wheels' ramps (over 0.6 s each, half of it lost at each end: 3 %)
+    ramp = ClimbPlan.wheel_ramp
+    climb = [(t, h) for t, h in climb if climb[0][0] + ramp <= t <= climb[-1][0] - ramp]
     speed = (climb[-1][1] - climb[0][1]) / (climb[-1][0] - climb[0][0])
     assert speed == pytest.approx(1.0 / 60.0, rel=0.02)
     assert "measured" in height_line(r) and "odometry" not in height_line(r).split("(")[0]

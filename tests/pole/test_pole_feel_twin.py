@@ -90,7 +90,7 @@ def wheels_turned(run):
 
 
 # with the squeeze loop's ±15 % band (w3-grip) the paper's pole, left out or given 10 % thin, climbs
-# on its measured diameter; the 0.17 m pole and a diameter given 10 % thick still slide 2-5 cm
+# on its measured diameter; the 0.17 m pole left out still slides 2-5 cm
 SLIDES = pytest.mark.xfail(strict=True, reason=(
     "the grip on the measured pole slides on the twin: the squeeze loop's climb slides 2-5 cm; the "
     "loop must follow the measured pole (issue 16 section 2, controller/squeeze.py)"))
@@ -127,7 +127,8 @@ def test_a_diameter_10_percent_off_is_measured_and_not_refused(capsys, tmp_path,
     assert run["summary"]["pole"]["given_m"] == pytest.approx(given, abs=1e-4)
 
 
-@pytest.mark.parametrize("given", [pytest.param(GIVEN[0], marks=SLIDES), GIVEN[1]])
+# given 10 % thick it slid until the wheels ramped over 0.6 s (they let the wound-up coil go more gently)
+@pytest.mark.parametrize("given", GIVEN)
 def test_a_diameter_10_percent_off_still_climbs(capsys, tmp_path, given):
     run = climb(capsys, tmp_path, 0.145, "--pole-diameter", f"{given:.4f}", "--given-pole", "feel")
     assert run["rc"] == 0, run["err"]
