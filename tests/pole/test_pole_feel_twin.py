@@ -3,8 +3,7 @@ types it, the world's pole a world option the controller is never told. The refe
 always the world's diameter (the URL's), never the controller's estimate.
 
 - left out, the pole is measured within 1.5 % and said before the wheels turn;
-- given 10 % high or low, it is measured and not refused (that the climb then holds is the
-  squeeze loop's: an expected failure, see SLIDES);
+- given 10 % high or low, it is measured and not refused, and the climb holds;
 - given 25 % high, it is refused in one line naming the measured value, the wheels never turned;
 - too thin or too thick for the robot: refused in one line, the joints holding, torque on;
 - the twin's hands let the weight go only once the grip phase said the grip holds.
