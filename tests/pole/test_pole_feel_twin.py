@@ -90,7 +90,8 @@ def wheels_turned(run):
 
 # The paper's pole, left out or given 10 % off either way, climbs on its measured diameter. (Given
 # 10 % thick it rose 36.2 of 40.2 mm (plant): the check wrote the given diameter's grip slope, 8,
-# and the wrap felt at it; felt at the servos' power-up slope it rises 38.7 mm.) The 0.17 m pole
+# and the wrap felt at it; felt at the servos' power-up slope it rises 38.7 mm; the wheels
+# ramp over 0.6 s, letting the wound coil go more gently.) The 0.17 m pole
 # left out does not: measured 0.1692 m, it is planned at slope 4 and 3.0 mm (given 0.17 m, slope 8
 # and 5.5 mm, which climbs: the recommendation switches between the two), and at slope 4 the
 # joints reach the loop's torque share before its force (joint 4 roll 0.80 of stall at 52 N felt):
