@@ -41,7 +41,7 @@ host link carries command and telemetry at once), check what arrived, sleep.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,7 +56,7 @@ from helisnake.controller.options import check_fields, choice_option, option, wr
 from helisnake.controller.phases import PhaseName
 from helisnake.controller.schedule import CycleSchedule, LoopPriority, wall_clock_section
 from helisnake.controller.shape import ShapeTrajectory, min_jerk, shape_trajectory
-from helisnake.controller.squeeze import TORQUE_SHARE, SqueezeLoop
+from helisnake.controller.squeeze import AVERAGE_S, TORQUE_SHARE, SqueezeLoop
 from helisnake.controller.thermal import AutoSpeed, Forecast, SpeedChoice, ThermalObserver
 from helisnake.errors import HelisnakeError
 from helisnake.link import LinkLost
@@ -79,7 +79,6 @@ GRIP_BAND = 0.1  # the grip is felt and sufficient once ΣN is this close to its
 GRIP_STEADY_S = 0.5  # s ... for this long (two rounds of the servos)
 GRIP_TIMEOUT_S = 15.0  # s the closing grip may take
 LET_GO_S = 1.0  # s a person told the grip holds takes to let go (the twin's hands: 0.5 s)
-SUFFICIENT_S = 1.0  # s of the grip's end over which the felt force must meet the need (4 rounds)
 SHAPE_PHASES = (PhaseName.WRAP, PhaseName.GRIP, PhaseName.RELEASE, PhaseName.UNWRAP)  # goals moving
 FELT_SHARE = 0.1  # of the target: less felt at the planned squeeze is no grip to regulate
 MAX_PITCH_CORRECTION = 0.15  # the most the held coil's pitch may change the wheel speed by
@@ -96,6 +95,21 @@ RELAX_MIN_S = 2.0  # s the squeeze takes to come down, at least
 THERMAL_EVERY_S = 0.5  # s between forecasts
 THERMAL_MIN_HEIGHT = 0.01  # m: below this the robot is at the foot, nothing to come down from
 AUTO_STEP = 0.05  # --speed auto: a new choice this much off the running speed changes it (ramped)
+
+
+def grip_end_force(felt: Sequence[tuple[float, float]]) -> float:
+    """N, the force a grip ends with, from its (t s, ΣN_est N) series: the median over its last
+    round of the servos (AVERAGE_S). That round is the first window in which every joint has
+    been read at the squeeze the loop holds now, so an overshoot the loop has since let go (the
+    joints at their torque share, the squeeze loosened) is not in it, as it was in a 1 s mean.
+    The median, not the mean or the least: ΣN_est moves by 5–15 N from one cycle to the next
+    as each joint's reading comes in (tests/grip/test_grip_end.py), and the median of the round's
+    ~12 cycles ignores up to 5 such readings either way, where the least would fault a grip on
+    one low reading. NaN with no series."""
+    if not felt:
+        return math.nan
+    t_end = felt[-1][0]
+    return float(np.median([n for t, n in felt if t >= t_end - AVERAGE_S]))
 
 
 def _ramp(t: float, duration: float) -> float:
@@ -277,7 +291,7 @@ class Climber:
         self._relax: str | None = None  # why it wants the squeeze lowered (once: then None again)
         self._squeeze: float | None = None  # m, the squeeze the joints hold once lowered
         self._noted: set[tuple[FaultKind, int | None]] = set()
-        self._felt_mean = math.nan  # N felt at the grip's end (_grip_sufficient)
+        self._felt_end = math.nan  # N felt at the grip's end (grip_end_force)
 
     def _set_plan(self, plan: ClimbPlan, grip: GripAnalysis | None) -> None:
         """Everything the pole's diameter decides: the coil, its wrap and grip, the wheel speed,
@@ -361,7 +375,8 @@ class Climber:
             self._shape(PhaseName.GRIP, self.grip)
         if felt is False and self.let_go is not None:
             assert self.loop is not None
-            raise _Stop(Fault(FaultKind.GRIP, f"grip: {self._felt_mean:.0f} N felt over its last {SUFFICIENT_S:g} s, "
+            held_back = ", the joints at their torque share" if self.loop.state.limited else ""
+            raise _Stop(Fault(FaultKind.GRIP, f"grip: {self._felt_end:.0f} N felt at its end{held_back}, "
                               f"below the {self.loop.target / LOOP_MARGIN:.0f} N that hold the robot: not let go"))
         if felt is not False and self.let_go is not None:
             self._hands_off()
@@ -396,17 +411,16 @@ class Climber:
             self._cycle(1.0 / self.plan.rate)
 
     def _grip_sufficient(self, felt: list[tuple[float, float]]) -> bool:
-        """The force felt over the grip's last SUFFICIENT_S at least the need, W / (μ · use):
+        """The force the grip ends with (grip_end_force) at least the need, W / (μ · use):
         the squeeze loop's target less its margin."""
         assert self.loop is not None
-        last = [n for t, n in felt if t >= felt[-1][0] - SUFFICIENT_S] if felt else []
-        self._felt_mean = float(np.mean(last)) if last else math.nan
-        return bool(self._felt_mean >= self.loop.target / LOOP_MARGIN)
+        self._felt_end = grip_end_force(felt)
+        return bool(self._felt_end >= self.loop.target / LOOP_MARGIN)
 
     def _grip_words(self) -> str:
         """What the grip phase reports: the force felt against the need, or the grip as planned."""
-        if self.loop is not None and self._loop_live and math.isfinite(self._felt_mean):
-            return (f"felt and sufficient, {self._felt_mean:.0f} N pressed where "
+        if self.loop is not None and self._loop_live and math.isfinite(self._felt_end):
+            return (f"felt and sufficient, {self._felt_end:.0f} N pressed where "
                     f"{self.loop.target / LOOP_MARGIN:.0f} N hold the robot; it may be let go")
         return "done as planned (open loop, not felt); the robot may be let go"
 
@@ -671,11 +685,11 @@ class Climber:
         """The grip, closed by feel: the planned squeeze's trajectory is followed until a joint
         reaches its torque share (judged once every servo has been read since the grip began),
         or it ends with the joints standing and a force felt; then the squeeze loop takes over
-        from the squeeze reached, until the felt force has stood within GRIP_BAND of its
-        target (or the joints at their torque share) for GRIP_STEADY_S: the grip is felt
-        and sufficient, or not there by GRIP_TIMEOUT_S (the settle's to judge). True when the felt
-        force is then at least the need (_grip_sufficient), False when not; None when nothing was
-        felt at all (the planned squeeze stands, open loop)."""
+        from the squeeze reached, until the loop has stood for GRIP_STEADY_S with the felt force
+        within GRIP_BAND of its target, or held back by the joints' torque and no longer
+        loosening, or GRIP_TIMEOUT_S has passed. True when the force it ends with is then at
+        least the need (_grip_sufficient), False when not (a grip fault: not let go); None when
+        nothing was felt at all (the planned squeeze stands, open loop)."""
         self._enter(PhaseName.GRIP)
         loop, traj = self.loop, self.grip
         assert loop is not None and traj is not None
@@ -715,7 +729,10 @@ class Climber:
                 felt.append((now, self.feel.normal_force))
             if self._loop_live:
                 st = loop.state
-                done = st.limited or abs(st.normal - st.target) <= GRIP_BAND * st.target
+                # a loop still loosening (a joint above its torque share) is not done: the
+                # force it ends with is yet to fall; held back from tightening, it is
+                loosening = st.share > TORQUE_SHARE
+                done = not loosening and (st.limited or abs(st.normal - st.target) <= GRIP_BAND * st.target)
                 steady_since = (steady_since or now) if done else None
             if steady_since is not None and now - steady_since >= GRIP_STEADY_S or now - t0 > GRIP_TIMEOUT_S:
                 self._loop_live = True
