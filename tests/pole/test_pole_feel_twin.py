@@ -17,6 +17,8 @@ import pytest
 
 from helisnake.cli import build_parser, climb_cmd
 from helisnake.controller.climber import LET_GO_S
+from helisnake.controller.squeeze import AVERAGE_S
+from helisnake.model.grip import FRICTION_USE
 from helisnake.model.robot import default_robot
 from helisnake.sim.physics.mjcf import GRAVITY
 from helisnake.servo.dxl import TORQUE_ENABLE
@@ -27,7 +29,8 @@ WORLD = "sim://?plant=physics&battery=20&pole_diameter={}"  # a 20 A·h pack bar
 
 
 class _Watch:
-    """Every cycle: time, phase, the plant's height, its gravity, the wheel command."""
+    """Every cycle: time, phase, the plant's height, its gravity, the wheel command, the weight
+    share felt and carried by the wheels, and the plant's wheel-to-pole normal force."""
 
     def __init__(self, twin):
         self.twin, self.rows = twin, []
@@ -38,7 +41,7 @@ class _Watch:
                    if st.released and c.grip is not None else math.nan)
         self.rows.append((c.t, str(c.phase), st.height if st.released else math.nan,
                           float(self.twin.model.opt.gravity[2]), c.wheel_cmd,
-                          c.grip.carried_mass if c.grip is not None else math.nan, carried))
+                          c.grip.carried_mass if c.grip is not None else math.nan, carried, st.normal_force))
 
     def close(self, summary):
         pass
@@ -66,7 +69,7 @@ def climb(capsys, tmp_path, pole, *extra):
     out = capsys.readouterr()
     run = {"rc": rc, "out": out.out, "err": out.err, "summary": json.loads(summary.read_text()),
            "rows": watch.rows, "speed": job.recorder.measured_speed, "result": result,
-           "torque_on": torque_on, "mass": twin.mass}
+           "torque_on": torque_on, "mass": twin.mass, "mu": twin.pole.mu}
     _RUNS[key] = run
     return run
 
@@ -93,15 +96,19 @@ def wheels_turned(run):
 # and the wrap felt at it; felt at the servos' power-up slope it rises 38.7 mm.) The 0.17 m pole
 # left out does not: measured 0.1692 m, it is planned at slope 4 and 3.0 mm (given 0.17 m, slope 8
 # and 5.5 mm, which climbs: the recommendation switches between the two), and at slope 4 the
-# joints reach the loop's torque share before its force (joint 4 roll 0.80 of stall at 52 N felt):
-# the loop loosens to 2.0 mm, the force falls to 33-35 N (plant, below the 44 N need) while the
-# grip's 1 s mean still says sufficient, and let go the plant slides 77 mm in 0.3 s. Told
-# --compliance-slope 8, the same felt climb holds (rc 0, 7.6 mm slide at the let-go, -10.5 %):
-# the planner's choice of slope, not the feel, is what is left (planner.plan_grip).
+# joints reach the loop's torque share before its force. One position unit at slope 4 is ~0.25 of
+# stall, so the loop cycles about a second between a joint at 0.72-0.78 of stall (46-56 N felt)
+# and 0.39 (30-34 N), until it stands held back at 0.68 with 45 N felt (est; 48 N plant) over the
+# 44 N need. The grip used to be judged done while the loop still loosened, on a 1 s mean with
+# the overshoot in it: let go at 33-35 N (plant) it slid 77 mm. Judged on the force it ends with,
+# it is let go at 45 N, and as the weight comes on the stiff joints chatter (10-55 N, plant): it
+# slides 16 mm before the loop tightens to 2.9 mm, and climbs at -9.7 % (plant). Told
+# --compliance-slope 8, the same felt climb slides 7.6 mm at the let-go and climbs at -10.5 %:
+# the planner's choice of slope is what is left (planner.plan_grip).
 SLIDES = pytest.mark.xfail(strict=True, reason=(
-    "0.17 m left out: planned at slope 4 on the measured 0.1692 m, the joints reach the squeeze "
-    "loop's torque share at 52 N felt, the loop loosens, the plant's force falls below the need "
-    "before the hands let go, and it slides 77 mm (plant); given 0.17 m (slope 8) it climbs"))
+    "0.17 m left out: planned at slope 4 on the measured 0.1692 m, the squeeze loop cycles on one "
+    "position unit's torque, stands held back at 45 N felt over the 44 N need, and let go the "
+    "plant slides 16 mm (plant) before the loop tightens; given 0.17 m (slope 8) it climbs"))
 
 
 @pytest.mark.parametrize("pole", [0.145, 0.17])
@@ -122,6 +129,31 @@ def test_left_out_the_pole_is_climbed(capsys, tmp_path, pole):
     assert run["rc"] == 0, run["err"]
     assert plant_slide(run) <= 0.01
     assert run["speed"] * 60 == pytest.approx(1.0, rel=0.12)  # plant
+
+
+def test_left_out_the_thicker_pole_is_let_go_only_on_a_grip_that_holds_it(capsys, tmp_path):
+    """The 0.17 m pole left out, where the joints reach their torque share before the force: the
+    grip is let go only on the force it ends with, so the plant moves less than 2 cm (it slid
+    77 mm when an overshoot counted); if that force is short of the need, it is a grip fault and
+    the robot stays in the hands, in hold."""
+    run = climb(capsys, tmp_path, 0.17)
+    assert plant_slide(run) < 0.02  # plant
+    kinds = [f["kind"] for f in run["summary"]["faults"]]
+    if "grip: felt and sufficient" in run["out"]:
+        assert run["rc"] == 0 and not kinds, run["err"]
+        words = run["out"].split("grip: felt and sufficient, ")[1].split(" N pressed where ")
+        felt, need = float(words[0]), float(words[1].split(" N hold")[0])
+        assert felt >= need
+        # the plant's own force at the word, over the round of the servos before it, holds the
+        # robot: its weight over μ times the use the grip analysis allows (the need, plant)
+        told = next(r[0] for r in run["rows"] if r[3] != 0.0)
+        plant = np.median([r[7] for r in run["rows"] if told - AVERAGE_S <= r[0] < told])
+        assert plant >= run["mass"] * GRAVITY / (run["mu"] * FRICTION_USE)
+    else:
+        assert run["rc"] == 1 and kinds == ["grip"], run["err"]
+        assert "not let go" in run["err"] and run["result"].in_hold
+        assert all(r[3] == 0.0 for r in run["rows"])  # the hands never let the weight go
+        assert all(run["torque_on"])
 
 
 GIVEN = [0.145 * 1.1, 0.145 * 0.9]
