@@ -71,8 +71,9 @@ SKIDS = ("by odometry alone: driving winds the coil up and its wheels skid sidew
          "up and down alike (sim/physics/README.md); the descent ends {} cm below the start (plant)")
 
 
-@pytest.mark.parametrize("pole", [pytest.param(0.145, marks=pytest.mark.xfail(strict=True, reason=SKIDS.format(1.3))),
-                                  0.12,
+# The paper's pole ended 13.2 mm below the start while the grip was judged done with the loop
+# still loosening; judged once the loop stands (climber._grip_closing) it ends 6.9 mm below (plant).
+@pytest.mark.parametrize("pole", [0.145, 0.12,
                                   pytest.param(0.2, marks=pytest.mark.xfail(strict=True, reason=SKIDS.format(1.6)))])
 def test_climbs_and_descends_to_the_start_without_a_fault(pole):
     run = climb_and_descend(pole)
