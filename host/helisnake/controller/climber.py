@@ -103,9 +103,10 @@ def grip_end_force(felt: Sequence[tuple[float, float]]) -> float:
     been read at the squeeze the loop holds now, so an overshoot the loop has since let go (the
     joints at their torque share, the squeeze loosened) is not in it, as it was in a 1 s mean.
     The median, not the mean or the least: ΣN_est moves by 5–15 N from one cycle to the next
-    as each joint's reading comes in (tests/grip/test_grip_end.py), and the median of the round's
-    ~12 cycles ignores up to 5 such readings either way, where the least would fault a grip on
-    one low reading. NaN with no series."""
+    as each joint's reading comes in (the twin's 0.17 m pole, tests/pole/test_pole_feel_twin.py),
+    and the median of the round's ~12 cycles ignores up to 5 such readings either way, where
+    the mean moves with each and the least would fault a grip on one low reading. NaN with no
+    series."""
     if not felt:
         return math.nan
     t_end = felt[-1][0]
