@@ -103,7 +103,7 @@ def wheels_turned(run):
 # the overshoot in it: let go at 33-35 N (plant) it slid 77 mm. Judged on the force it ends with,
 # it is let go at 45 N, and as the weight comes on the stiff joints chatter (10-55 N, plant): it
 # slides 16 mm before the loop tightens to 2.9 mm, and climbs at -9.7 % (plant). Told
-# --compliance-slope 8, the same felt climb slides 7.6 mm at the let-go and climbs at -10.5 %:
+# --compliance-slope 8, the same felt climb slides 7.1 mm at the let-go and climbs at -1.0 %:
 # the planner's choice of slope is what is left (planner.plan_grip).
 SLIDES = pytest.mark.xfail(strict=True, reason=(
     "0.17 m left out: planned at slope 4 on the measured 0.1692 m, the squeeze loop cycles on one "
