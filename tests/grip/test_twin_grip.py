@@ -82,7 +82,8 @@ POLE_02_DESCENT = pytest.mark.xfail(strict=True, reason=(
 def test_climbs_and_descends_to_the_start_without_a_fault(pole):
     """By odometry alone. Each stop of the wheels lost 2–3 mm on the twin when they ramped over
     0.3 s (the wound-up coil lets go as they slow, and slips): the paper's pole came back 13.2 mm
-    below its start; over 0.6 s 5.4 mm (plant)."""
+    below its start; over 0.6 s 5.4 mm (plant). Judging the grip done while its loop still
+    loosened cost more: judged once the loop stands (climber._grip_closing), 6.9 mm at 0.3 s."""
     run = climb_and_descend(pole)
     assert run["up"].ok, [f.message for f in run["up"].faults]
     assert run["down"].ok, [f.message for f in run["down"].faults]
