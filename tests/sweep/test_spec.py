@@ -127,6 +127,58 @@ height = 0.05
         spec(tmp_path, "[world]\ndiameter_error_share = -1.5\n[controller]\nheight = 0.05")
 
 
+def test_a_word_option_of_the_climb_is_its_flag_and_a_wrong_word_is_refused(tmp_path):
+    s = spec(tmp_path, """
+[world]
+pole_diameter = 0.15
+[controller]
+height = 0.05
+given_pole = ["trust", "feel"]
+""")
+    robot = tmp_path / "robot.toml"
+    chosen = []
+    for case in s.cases():
+        robot.write_text(case["robot_toml"])
+        chosen.append(build_parser().parse_args(climb_argv(case, "sim://", str(robot))).given_pole)
+    assert chosen == ["trust", "feel"]
+    assert s.swept == ["given_pole"]
+    # a word the climb does not know: one line naming the key and the words it takes
+    with pytest.raises(ConfigError, match=r"controller.given_pole = 'feal' must be one of trust, feel"):
+        spec(tmp_path, "[controller]\nheight = 0.05\ngiven_pole = \"feal\"")
+    with pytest.raises(ConfigError, match="given_pole: a value is listed twice"):
+        spec(tmp_path, "[controller]\nheight = 0.05\ngiven_pole = [\"feel\", \"feel\"]")
+
+
+def test_a_felt_pole_is_judged_on_the_diameter_the_wrap_measured(tmp_path):
+    """With --given-pole feel the climb plans again on the pole it felt: the verdict there is
+    the planner's on that diameter, whatever was told (here a pole that holds told 10 % thin
+    and refused: μ 0.3 cannot hold the robot felt on a 0.2 m pole)."""
+    from helisnake.cli.sweep.case import NOT_RUN, _planner, felt_verdict
+
+    s = spec(tmp_path, """
+[world]
+pole_diameter = 0.145
+mu = [0.9, 0.3]
+diameter_error_share = -0.1
+[controller]
+height = 0.05
+given_pole = "feel"
+""")
+    robot = tmp_path / "robot.toml"
+    good, slippery = s.cases()
+    robot.write_text(good["robot_toml"])
+    truth = dict(NOT_RUN, outcome="climbed")
+    assert felt_verdict(good, str(robot), truth | {"measured_pole_m": 0.145}) == {}
+    assert felt_verdict(good, str(robot), truth) == {}  # nothing measured: the up-front verdict stands
+    refused = felt_verdict(slippery, str(robot), truth | {"measured_pole_m": 0.2})
+    assert refused["planner_go"] is False and "friction 0.3 cannot hold" in refused["refusal"]
+    assert refused == _planner(slippery, str(robot), 0.2)
+    # the pole itself refused by the wrap (a POLE fault): that is the verdict, in its words
+    fault = [{"t_s": 9.0, "kind": "pole", "message": "pole measured: 0.19 m, but --pole-diameter says 0.145 m"}]
+    pole = felt_verdict(good, str(robot), truth | {"first_fault": "pole", "faults_json": json.dumps(fault)})
+    assert pole == {"planner_go": False, "refusal": fault[0]["message"]}
+
+
 def test_robot_changes_make_the_robot_file_the_case_runs(tmp_path):
     s = spec(tmp_path, """
 [robot]

@@ -70,11 +70,12 @@ def world_url(case: dict[str, Any], robot_file: str) -> str:
     return "sim://?" + urllib.parse.urlencode(query)
 
 
-def climb_argv(case: dict[str, Any], port: str, robot_file: str) -> list[str]:
-    """`helisnake climb` as the user types it for this case."""
-    from helisnake.cli.sweep.spec import CONTROLLER, told_diameter
+def climb_argv(case: dict[str, Any], port: str, robot_file: str, diameter: float | None = None) -> list[str]:
+    """`helisnake climb` as the user types it for this case (`diameter`, m: told this one instead)."""
+    from helisnake.cli.sweep.spec import CONTROLLER, CONTROLLER_WORDS, told_diameter
 
-    argv = ["climb", "--port", port, "--robot", robot_file, "--pole-diameter", repr(told_diameter(case)),
+    told = told_diameter(case) if diameter is None else diameter
+    argv = ["climb", "--port", port, "--robot", robot_file, "--pole-diameter", repr(told),
             "--mu", repr(float(case.get("mu", 0.9))), "--taper", repr(float(case.get("taper", 0.0)))]
     if "mass" in case:  # the world scales the robot's masses; the user weighs the robot
         from helisnake.model.robot import load_robot
@@ -86,6 +87,9 @@ def climb_argv(case: dict[str, Any], port: str, robot_file: str) -> list[str]:
             argv += [o.flag, repr(float(case[name]))]
     if "compliance_slope" in case:
         argv += ["--compliance-slope", str(case["compliance_slope"])]
+    for name, c in CONTROLLER_WORDS.items():
+        if name in case:
+            argv += [c.flag, case[name]]
     if case.get("open_loop_grip"):
         argv.append("--open-loop-grip")
     return argv
@@ -157,17 +161,19 @@ def _climb(case: dict[str, Any], robot_file: str, refuse: bool) -> dict[str, Any
         "first_fault": watch.faults[0]["kind"] if watch.faults else "",
         "first_fault_t_s": watch.faults[0]["t_s"] if watch.faults else math.nan,
         "faults_json": json.dumps(watch.faults),
+        "measured_pole_m": float(job.measured) if math.isfinite(job.measured) else math.nan,
     }
 
 
-def _planner(case: dict[str, Any], robot_file: str) -> dict[str, Any]:
-    """The planner's verdict and margins, up front, as `climb` computes them."""
+def _planner(case: dict[str, Any], robot_file: str, diameter: float | None = None) -> dict[str, Any]:
+    """The planner's verdict and margins, up front, as `climb` computes them (on the pole
+    `diameter`, m, when given: as the climb plans again on the pole it felt)."""
     from helisnake.cli import build_parser
     from helisnake.cli.plan_cmd import grip_from_args
     from helisnake.model.robot import load_robot
     from helisnake.planner import plan
 
-    args = build_parser().parse_args(climb_argv(case, "sim://", robot_file))
+    args = build_parser().parse_args(climb_argv(case, "sim://", robot_file, diameter))
     try:
         grip = grip_from_args(args, plan(load_robot(robot_file), math.radians(args.pitch),
                                          pole_diameter=args.pole_diameter))
@@ -186,7 +192,21 @@ def _planner(case: dict[str, Any], robot_file: str) -> dict[str, Any]:
 NOT_RUN = {"reached": False, "in_hold": True, "climbed_m": 0.0, "plant_speed_m_s": math.nan,
            "largest_slide_m": math.nan, "peak_torque_roll_nm": math.nan, "peak_torque_pitch_nm": math.nan,
            "peak_torque_yaw_nm": math.nan, "first_fault": "", "first_fault_t_s": math.nan,
-           "faults_json": "[]"}
+           "faults_json": "[]", "measured_pole_m": math.nan}
+
+
+def felt_verdict(case: dict[str, Any], robot_file: str, truth: dict[str, Any]) -> dict[str, Any]:
+    """With `--given-pole feel` the climb plans again on the pole the wrap felt and refuses
+    there what does not hold (a POLE fault, hold, the hands still on): the planner's verdict is
+    the one up front on the told diameter and this one, on the measured diameter (`truth`:
+    what the climb with the refusals ignored saw)."""
+    if truth["first_fault"] == str(FaultKind.POLE):  # the pole itself refused (not round, too far off)
+        message = json.loads(truth["faults_json"])[0]["message"]
+        return {"planner_go": False, "refusal": message}
+    if not math.isfinite(truth["measured_pole_m"]):
+        return {}
+    felt = _planner(case, robot_file, truth["measured_pole_m"])
+    return felt if not felt["planner_go"] else {}
 
 
 def run_case(case: dict[str, Any]) -> dict[str, Any]:
@@ -197,8 +217,11 @@ def run_case(case: dict[str, Any]) -> dict[str, Any]:
         robot_file = os.path.join(tmp, "robot.toml")
         Path(robot_file).write_text(case["robot_toml"], encoding="utf-8")
         row = _planner(case, robot_file)
+        feel = case.get("given_pole") == "feel"
         try:
-            truth = _climb(case, robot_file, refuse=True)
+            # feeling the pole: once, the refusals ignored (what the twin does when the verdict
+            # is go is this very climb); the verdict then from the up-front and the felt plans
+            truth = _climb(case, robot_file, refuse=not feel)
         except Interrupted:
             raise
         except HelisnakeError as e:  # refused up front, as `climb` refuses: nothing moved
@@ -206,7 +229,14 @@ def run_case(case: dict[str, Any]) -> dict[str, Any]:
             row["refusal"] = row["refusal"] or str(e)
             row["planner_go"] = False
         twin = truth["outcome"]
-        if twin == "refused" and case["probe_refused"]:
+        if feel and twin == "refused":  # with the refusals ignored: no plan at all, no twin
+            twin = "not run"
+        elif feel:
+            if row["planner_go"]:
+                row |= felt_verdict(case, robot_file, truth)
+            if not row["planner_go"]:
+                truth["outcome"] = "refused"
+        elif twin == "refused" and case["probe_refused"]:
             try:
                 probe = _climb(case, robot_file, refuse=False)
                 twin = probe["outcome"]

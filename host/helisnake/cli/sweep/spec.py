@@ -14,7 +14,8 @@ ConfigError naming the key, before any case runs.
                    user tells the controller minus the world's diameter where the robot is put),
                    diameter_error_share (the same as a share of that diameter: 0.1 tells 10 % more)
     [controller]   pitch, speed, height, squeeze, wrap_speed, rate, max_load (climb flags, in
-                   their CLI units), compliance_slope
+                   their CLI units), compliance_slope; the climb's word options (given_pole,
+                   on_sensor_loss: one of their words, or a list of them)
     [robot]        links, link_length, wheel_radius: changes to every robot file
 
 A value is a number (fixed), a list (each value), or {min, max, steps} (a grid's `steps`
@@ -33,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from helisnake.controller.options import CHOICES as CLIMB_CHOICES
 from helisnake.controller.options import OPTIONS as CLIMB_OPTIONS
 from helisnake.errors import ConfigError, HelisnakeError
 from helisnake.servo.dxl import SLOPE_LEVELS
@@ -46,13 +48,14 @@ SAMPLERS = ("grid", "sobol", "halton", "lhs")
 WORLD = {o.name: o for o in WORLD_OPTIONS if isinstance(o, Number)}
 # the climb options a spec may set (height has no default: a spec must give it)
 CONTROLLER = {o.name: o for o in CLIMB_OPTIONS}
+CONTROLLER_WORDS = {o.name: o for o in CLIMB_CHOICES}  # the climb's word options (`--given-pole feel`)
 ROBOT_KEYS = {"links": ("links", int), "link_length": ("link.length_m", float),
               "wheel_radius": ("wheel.radius_m", float)}
 SECTIONS = {
     "sweep": {"name", "robots", "slide_limit", "hold_watch", "probe_refused", "open_loop_grip"},
     "sampler": {"kind", "n", "seed"},
     "world": set(WORLD) | {"diameter_error", "diameter_error_share"},
-    "controller": set(CONTROLLER) | {"compliance_slope"},
+    "controller": set(CONTROLLER) | set(CONTROLLER_WORDS) | {"compliance_slope"},
     "robot": set(ROBOT_KEYS),
 }
 SLIDE_LIMIT = 0.05  # m: a fall of the robot's centre of mass below its highest that counts as sliding
@@ -277,6 +280,9 @@ def _bool(v: Any, key: str, where: str) -> bool:
 
 
 def _axis(key: str, raw: Any, where: str) -> Axis:
+    section, name = key.split(".", 1)
+    if section == "controller" and name in CONTROLLER_WORDS:
+        return _word_axis(key, CONTROLLER_WORDS[name].choices, raw, where)
     integer = key in ("robot.links", "controller.compliance_slope")
     if isinstance(raw, dict):
         unknown = sorted(set(raw) - {"min", "max", "steps"})
@@ -305,6 +311,19 @@ def _axis(key: str, raw: Any, where: str) -> Axis:
     axis = Axis(key, values)
     _check_values(axis, values, where)
     return axis
+
+
+def _word_axis(key: str, choices: tuple[str, ...], raw: Any, where: str) -> Axis:
+    """A word option: one of its words, or a list of them (each a case, as numbers are)."""
+    items = raw if isinstance(raw, list) else [raw]
+    if not items:
+        raise ConfigError(f"{where}: {key}: an empty list")
+    for v in items:
+        if v not in choices:
+            raise ConfigError(f"{where}: {key} = {v!r} must be one of {', '.join(choices)}")
+    if len(set(items)) != len(items):
+        raise ConfigError(f"{where}: {key}: a value is listed twice")
+    return Axis(key, tuple(items))
 
 
 def _number(v: Any, key: str, where: str, integer: bool) -> float:
