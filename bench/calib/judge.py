@@ -2,12 +2,13 @@
 into a fit half and a judging half, the planner's verdict on each case, and both confusion
 matrices, as bench/SWEEP.md shows them.
 
-    python bench/calib/judge.py RESULTS.parquet [--open OPEN.parquet] [--rules]
+    python bench/calib/judge.py RESULTS.parquet [--open OPEN.parquet] [--trust TRUST.parquet] [--rules]
 
 The verdicts are those the sweep recorded (`planner_go`); `verdict` recomputes one with the
-code as it stands, as the sweep's case does (tests/sweep/test_calibration.py checks that the
-committed results are this code's). `--rules` also judges candidate verdict rules on the same
-twin outcomes: a rule changes what the planner says, not what the twin does.
+code as it stands, as the sweep's case does: up front on the told diameter, and with the pole
+felt (`--given-pole feel`) on the diameter the wrap measured (tests/sweep/test_calibration.py
+checks that the committed results are this code's). `--rules` also judges candidate verdict
+rules on the same twin outcomes: a rule changes what the planner says, not what the twin does.
 """
 
 from __future__ import annotations
@@ -52,14 +53,20 @@ def indexed(rows: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
     return {where[_ident(r)]: r for r in rows}
 
 
-def verdict(case: dict[str, Any]) -> dict[str, Any]:
-    """The planner's verdict on a case, as the sweep's case computes it (the code as it stands)."""
-    from helisnake.cli.sweep.case import _planner
+def verdict(case: dict[str, Any], row: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The planner's verdict on a case, as the sweep's case computes it (the code as it stands):
+    up front on the told diameter; a pole felt (`row`: what the climb measured), then on the
+    diameter the wrap measured too."""
+    from helisnake.cli.sweep.case import _planner, felt_verdict
 
     with tempfile.TemporaryDirectory() as tmp:
         f = Path(tmp) / "robot.toml"
         f.write_text(case["robot_toml"], encoding="utf-8")
-        return _planner(case, str(f))
+        out = _planner(case, str(f))
+        if case.get("given_pole") == "feel" and row is not None and out["planner_go"] \
+                and row["twin_outcome"] != "not run":
+            out |= felt_verdict(case, str(f), row)
+        return out
 
 
 def truth(row: dict[str, Any]) -> str:
@@ -93,34 +100,75 @@ def markdown(title: str, conf: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def hold_force(case: dict[str, Any]) -> tuple[float, float]:
-    """(N, N): the most the recommended coil presses with every holding torque within the
-    planner's HOLD_SHARE of stall (the squeeze loop's own limit), and the need W / (μ · use),
-    from the planner's analysis of the case (its torque grows linearly with the force)."""
-    import tomllib
+def placed_diameter(row: dict[str, Any]) -> float:
+    """m: the world's pole where the robot is put on it (the diameter a user should tell)."""
+    from helisnake.sim.physics.twin import PLACE_HEIGHT
 
+    return float(row["pole_diameter"] + row["taper"] * PLACE_HEIGHT)
+
+
+def judged_diameter(case: dict[str, Any], row: dict[str, Any]) -> float:
+    """m: the diameter the planner's last verdict is on: the felt one when the pole was felt."""
     from helisnake.cli.sweep.spec import told_diameter
-    from helisnake.model import grip
-    from helisnake.model.robot import robot_from_dict
-    from helisnake.planner import HOLD_SHARE, plan, plan_grip
 
-    robot = robot_from_dict(tomllib.loads(case["robot_toml"]))
-    phi = math.radians(case["pitch"])
-    p = plan(robot, phi, pole_diameter=told_diameter(case))
-    g = plan_grip(robot, p.helix, grip.Surface(case["mu"]), mass=case["mass"] * robot.links * robot.link_mass,
-                  taper=case["taper"], height=case["height"])
-    st = g.strained
-    per_n = (st.joint_torque - st.gravity_torque) / max(st.normal_available, 1e-9)
-    room = HOLD_SHARE * st.stall_torque - st.gravity_torque
-    return float(np.min(room / np.maximum(per_n, 1e-12))), float(g.analysis.normal_required)
+    felt = row.get("measured_pole_m", math.nan)
+    return float(felt) if case.get("given_pole") == "feel" and math.isfinite(felt) else told_diameter(case)
+
+
+def grip_plan(case: dict[str, Any], diameter: float) -> Any:
+    """The planner's Plan and GripPlan for the case's climb on a pole of `diameter` (m), as `climb` makes them."""
+    from helisnake.cli import build_parser
+    from helisnake.cli.plan_cmd import grip_from_args
+    from helisnake.cli.sweep.case import climb_argv
+    from helisnake.model.robot import load_robot
+    from helisnake.planner import plan
+
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "robot.toml"
+        f.write_text(case["robot_toml"], encoding="utf-8")
+        args = build_parser().parse_args(climb_argv(case, "sim://", str(f), diameter))
+        p = plan(load_robot(str(f)), math.radians(args.pitch), pole_diameter=args.pole_diameter)
+        return p, grip_from_args(args, p)
 
 
 BANDS = ((-0.10, -0.03), (-0.03, -0.01), (-0.01, 0.01), (0.01, 0.03), (0.03, 0.10))
 
 
-def report(rows: list[dict[str, Any]], open_rows: list[dict[str, Any]] | None) -> str:
+def _in_band(r: dict[str, Any], lo: float, hi: float) -> bool:
+    e = r["diameter_error_share"]
+    return lo <= e < hi or (hi == BANDS[-1][1] and e == hi)
+
+
+def by_error(rows: list[dict[str, Any]], title: str) -> str:
+    """The twin's outcome (and the planner's "holds" that slid) by the error in the diameter told."""
+    lines = [f"**{title}** (share of the diameter; {len(rows)} cases)", "",
+             "| diameter error | cases | climbed | held safely | slid or fell | planner holds, slid |",
+             "|---|---:|---:|---:|---:|---:|"]
+    for lo, hi in BANDS:
+        band = [r for r in rows if _in_band(r, lo, hi)]
+        c = Counter(truth(r) for r in band)
+        unsafe = sum(1 for r in band if r["planner_go"] and truth(r) == "slid")
+        lines.append(f"| {lo:+.0%} … {hi:+.0%} | {len(band)} | {c['climbed']} | {c['held']} | {c['slid']} | {unsafe} |")
+    return "\n".join(lines)
+
+
+def felt_error(rows: list[dict[str, Any]]) -> str:
+    """The pole the wrap measured (est) against the world's where the robot is put (plant)."""
+    err = np.array([r["measured_pole_m"] / placed_diameter(r) - 1.0 for r in rows
+                    if math.isfinite(r.get("measured_pole_m", math.nan))])
+    if not err.size:
+        return ""
+    a = np.abs(err)
+    return (f"The pole measured by the wrap (est) against the world's where the robot is put (plant), "
+            f"{err.size} cases: median |error| {100 * np.median(a):.1f} %, 90th percentile "
+            f"{100 * np.quantile(a, 0.9):.1f} %, at most {100 * a.max():.1f} % "
+            f"({100 * err.min():+.1f} … {100 * err.max():+.1f} %).")
+
+
+def report(rows: list[dict[str, Any]], open_rows: list[dict[str, Any]] | None,
+           trust_rows: list[dict[str, Any]] | None = None) -> str:
     """bench/SWEEP.md's calibration section: both halves' confusion, the outcome by diameter
-    error, closed against open loop, the cost."""
+    error (felt, and trusted), the felt pole's error, closed against open loop, the cost."""
     by = indexed(rows)
     all_cases = cases()
     fit, _ = halves(len(all_cases))
@@ -130,14 +178,12 @@ def report(rows: list[dict[str, Any]], open_rows: list[dict[str, Any]] | None) -
         pairs["fit" if i in fit else "judge"].append((bool(row["planner_go"]), truth(row)))
     for name, title in (("fit", "Fit half"), ("judge", "Judging half")):
         out.append(markdown(title, confusion(pairs[name])))
-    out.append("**The twin's outcome by the error in the diameter told** (share of the diameter; all cases)\n\n"
-               "| diameter error | cases | climbed | held safely | slid or fell | planner holds, slid |\n"
-               "|---|---:|---:|---:|---:|---:|")
-    for lo, hi in BANDS:
-        band = [r for r in rows if lo <= r["diameter_error_share"] < hi or (hi == BANDS[-1][1] and r["diameter_error_share"] == hi)]
-        c = Counter(truth(r) for r in band)
-        unsafe = sum(1 for r in band if r["planner_go"] and truth(r) == "slid")
-        out[-1] += (f"\n| {lo:+.0%} … {hi:+.0%} | {len(band)} | {c['climbed']} | {c['held']} | {c['slid']} | {unsafe} |")
+    out.append(by_error(rows, "The twin's outcome by the error in the diameter told, the pole felt"))
+    felt = felt_error(rows)
+    if felt:
+        out.append(felt)
+    if trust_rows is not None:
+        out.append(by_error(trust_rows, "The same cases trusting the told diameter (bench/calib-trust.toml)"))
     if open_rows is not None:  # on the cases run both ways (an open-loop sweep may be partial)
         ob = indexed(open_rows)
         both = sorted(set(ob) & set(by))
@@ -154,28 +200,64 @@ def report(rows: list[dict[str, Any]], open_rows: list[dict[str, Any]] | None) -
     return "\n\n".join(out) + "\n"
 
 
-def rules_table(rows: list[dict[str, Any]]) -> str:
-    """Candidate verdicts judged on the same twin outcomes: the recorded verdict, and the coil
-    pressing X times the need within HOLD_SHARE of stall (recomputes each plan)."""
+# Candidate verdict rules: the recorded verdict, and the joints' torque margin against stall at the
+# squeeze loop's target force (model/regulated_grip.py: what the loop holds) at least S, and the most the coil presses within stall at least X times the need
+# W / (μ · use). (S, X) is chosen on the fit half alone: the fewest unsafe, then the best
+# agreement, then the loosest; the judging half only judges it.
+RULE_STALL = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8, 2.0)
+RULE_FORCE = (1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0)
+
+
+def features(case: dict[str, Any], row: dict[str, Any]) -> tuple[bool, float, float]:
+    """(the recorded verdict, the joints' torque margin against stall at the squeeze loop's target
+    force, the most the coil presses within stall over the need) on the diameter the verdict is on."""
+    from helisnake.model.regulated_grip import regulated
+
+    p, g = grip_plan(case, judged_diameter(case, row))
+    held = regulated(p.robot, p.helix.radius, g.strained)
+    return bool(row["planner_go"]), float(held.joint_stall_margin), float(g.normal_max / g.analysis.normal_required)
+
+
+def rule_go(f: tuple[bool, float, float], stall: float, force: float) -> bool:
+    return f[0] and f[1] >= stall and f[2] >= force
+
+
+def derive(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The rule chosen on the fit half, and every candidate's confusion on both halves."""
     by = indexed(rows)
+    fit, judge = halves(len(cases()))
     all_cases = cases()
-    fit, judge = halves(len(all_cases))
-    lines = [("**Candidate verdicts** (recommended grip holds, and the coil presses X times the need "
-             "W / (μ · use) with every holding torque within 70 % of stall)\n"),
-             "| X | fit: agreement | fit: unsafe | judging: agreement | judging: unsafe | climbed cases refused |",
-             "|---:|---:|---:|---:|---:|---:|"]
-    force = {i: hold_force(all_cases[i]) for i in by}
-    for x in (1.0, 1.2, 1.5, 2.0):
-        res = {}
-        for name, part in (("fit", fit), ("judge", judge)):
-            pr = [(bool(by[i]["planner_go"]) and force[i][0] >= x * force[i][1], truth(by[i]))
-                  for i in sorted(by) if i in part]
-            res[name] = confusion(pr)
-        lost = sum(1 for i in by if truth(by[i]) == "climbed"
-                   and not (by[i]["planner_go"] and force[i][0] >= x * force[i][1]))
-        f, j = res["fit"], res["judge"]
-        lines.append(f"| {x:g} | {100 * f['agree'] / f['n']:.1f} % | {f['unsafe']} | "
-                     f"{100 * j['agree'] / j['n']:.1f} % | {j['unsafe']} | {lost} |")
+    feat = {i: features(all_cases[i], by[i]) for i in by}
+    table = {}
+    for st in RULE_STALL:
+        for fo in RULE_FORCE:
+            table[(st, fo)] = {name: confusion([(rule_go(feat[i], st, fo), truth(by[i])) for i in sorted(by) if i in part])
+                               for name, part in (("fit", fit), ("judge", judge))}
+    best = min(table, key=lambda k: (table[k]["fit"]["unsafe"], -table[k]["fit"]["agree"], k[0], k[1]))
+    return {"table": table, "best": best, "features": feat}
+
+
+def rules_table(rows: list[dict[str, Any]]) -> str:
+    """The candidate rules on the fit half, the one chosen there, and both its confusion matrices."""
+    d = derive(rows)
+    table, (st, fo) = d["table"], d["best"]
+
+    def pct(c: dict[str, Any]) -> str:
+        return f"{100 * c['agree'] / max(c['n'], 1):.1f} %"
+
+    lines = [("**Candidate verdicts** (the recorded verdict, and the joints' torque margin against stall at "
+              "the squeeze loop's target force ≥ S, and the most the coil presses within stall ≥ X times the "
+              "need; chosen on the fit half: the fewest unsafe, then the best agreement, then the loosest)"), "",
+             "| S | X | fit: agreement | fit: unsafe | fit: go |",
+             "|---:|---:|---:|---:|---:|"]
+    for (s_, x), c in table.items():
+        if x == RULE_FORCE[0] or s_ == RULE_STALL[0] or (s_, x) == (st, fo):
+            f = c["fit"]
+            lines.append(f"| {s_:g} | {x:g} | {pct(f)} | {f['unsafe']} | {f['go']} |")
+    chosen = table[(st, fo)]
+    lines += ["", f"Chosen on the fit half: S = {st:g}, X = {fo:g}.", "",
+              markdown("Fit half, the chosen rule", chosen["fit"]), "",
+              markdown("Judging half, the chosen rule", chosen["judge"])]
     return "\n".join(lines) + "\n"
 
 
@@ -226,6 +308,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("results")
     ap.add_argument("--open", help="the same sweep open loop (bench/calib-open.toml)")
+    ap.add_argument("--trust", help="the same sweep trusting the told diameter (bench/calib-trust.toml)")
     ap.add_argument("--rules", action="store_true", help="also the candidate verdict rules (recomputes the plans)")
     ap.add_argument("--half-step", metavar="FINE.parquet", help="the same cases at half the step (bench/calib-step.toml)")
     ap.add_argument("--sensitivity", nargs=2, metavar=("KEY", "SENS.parquet"), help="a sensitivity sweep's table")
@@ -243,7 +326,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.half_step:
         print(convergence(rows, store.read(a.half_step)[0]), end="")
         return 0
-    print(report(rows, store.read(a.open)[0] if a.open else None), end="")
+    print(report(rows, store.read(a.open)[0] if a.open else None,
+                 store.read(a.trust)[0] if a.trust else None), end="")
     if a.rules:
         print("\n" + rules_table(rows), end="")
     return 0
