@@ -64,7 +64,7 @@ def test_each_row_is_a_case_of_the_spec_once(judge, rows):
     assert len(by) == len(rows) and set(by) <= set(range(len(judge.cases())))
 
 
-@pytest.mark.xfail(strict=True, reason="the felt pole costs 8 CPU-s a case (the wrap closes by feel): on the "
+@pytest.mark.xfail(strict=True, reason="the felt pole costs about 7 CPU-s a case (the wrap closes by feel): on the "
                    "shared machine of the w4 session the closed-loop sweep ran the Sobol prefix in "
                    "bench/SWEEP.md, not all 320 cases; `--resume` runs the rest")
 def test_the_results_hold_every_case_of_the_spec(judge, rows):
