@@ -2,9 +2,14 @@
 than the fixed 1 m/min, on the same pole, in the same warm world (45 °C) with the same
 Temperature Limit, and no servo crosses it (ground truth: the twin's case nodes, where the
 alarm looks, and its shutdown latches). With the factory 80 °C both reach the top; with the
-limit at 62 °C the fixed climb's thermal guard turns it back short of the top (the heat is
+limit at 57 °C the fixed climb's thermal guard turns it back short of the top (the heat is
 spent by the second: slower is hotter), where auto gets there. The choice is said, with
 what it came from.
+
+The grip bounds the choice too: at the maker's 18.5 V rating a start from rest straight to
+the cap's 3 m/min slides the coil (the drive's first pull sheds the squeeze loop's grip before
+the loop can answer), as does a stop from it in one wheel ramp. So the climb starts at the
+plan's speed and rises, and slows, by that step a ramp (climb_speed.grip_ceiling).
 
 The twin's windings are not the measure: the model puts a joint's winding 110 K above its
 case at the regulated grip's 0.59 of stall (R_wc 9 K/W, model/thermal.py), past 80 °C
@@ -35,7 +40,9 @@ pytest.importorskip("mujoco")
 
 PHI = math.radians(15.0)
 AMBIENT = 45.0
-LOW_LIMIT = 62  # °C, register 11 on every servo: the thermal guard's test world
+# °C, register 11 on every servo: low enough that the fixed speed's guard turns back (at the
+# maker's 18.5 V rating the fixed climb reaches the top with the 62 °C of the guard's world)
+LOW_LIMIT = 57
 HEIGHT = 0.3
 
 
@@ -64,15 +71,6 @@ def climb(auto: bool, limit: int = 80):
     return result, climbs[-1].end_s - climbs[0].start_s, peak
 
 
-# At the maker's rated supply (the grip merge: the twin 10 % weaker than at 16.8 V, the loop's
-# grip read through Present Voltage) the start at auto's 3 m/min slides: with the sensor the
-# climb holds on "sliding" 0.31 s into the climb, by odometry alone the plant rises 0.23 of the
-# 0.3 m. The speed auto chooses must also keep the grip (issue 20): not yet.
-SLIDES_AT_THE_CAP = pytest.mark.xfail(strict=True, reason=(
-    "auto's 3 m/min slides at the start of the climb on the twin rated at 18.5 V: the choice "
-    "does not yet bound the speed by the grip"))
-
-
 @pytest.fixture(scope="module")
 def both():
     return climb(False), climb(True)
@@ -83,7 +81,6 @@ def low_limit():
     return climb(False, LOW_LIMIT), climb(True, LOW_LIMIT)
 
 
-@SLIDES_AT_THE_CAP
 def test_auto_is_faster_to_the_top_with_no_limit_crossed(both):
     (fixed, t_fixed, p_fixed), (auto, t_auto, p_auto) = both
     assert fixed.reached and auto.reached and not fixed.faults and not auto.faults
@@ -93,7 +90,6 @@ def test_auto_is_faster_to_the_top_with_no_limit_crossed(both):
         assert not p["off"] and p["case"] < 80 - climb_speed.TEMPERATURE_MARGIN_C
 
 
-@SLIDES_AT_THE_CAP
 def test_at_a_low_limit_auto_gets_to_the_top_where_the_fixed_speed_turns_back(low_limit):
     (fixed, _, p_fixed), (auto, _, p_auto) = low_limit
     assert not fixed.reached and any("descending now" in a for a in fixed.thermal_actions)
@@ -127,3 +123,17 @@ def test_the_choice_follows_the_wheels_speed_torque_line():
     # the heat bounds the speed from below: 0.2 m to go and 0.3 m down at 1 m/min in 60 s
     assert climb_speed.slowest_speed(60.0, 0.2, 0.3, 1 / 60) == pytest.approx(0.2 / (60 - 18 - 15))
     assert climb_speed.slowest_speed(20.0, 0.2, 0.3, 1 / 60) == math.inf
+    # the grip: from rest no faster than the step the plan climbs at, then a step a ramp
+    assert climb_speed.grip_ceiling(0.0, 1 / 60) == pytest.approx(1 / 60)
+    assert climb_speed.grip_ceiling(2 / 60, 1 / 60) == pytest.approx(3 / 60)
+
+
+def test_the_climb_starts_within_the_grip_and_rises_a_step_at_a_time(both):
+    """The first choice is the plan's speed (from rest), each next at most one step above the
+    last, and the speed reached is the cap (the wheels and the heat allow more)."""
+    _, (auto, _, _) = both
+    said = [a for a in auto.thermal_actions if a.startswith("speed auto:")]
+    chosen = [float(a.split()[2]) for a in said]  # m/min
+    assert chosen[0] == pytest.approx(1.0) and "the grip, ramped from the running speed" in said[0]
+    assert all(b - a <= 1.0 + 1e-9 for a, b in zip(chosen, chosen[1:], strict=False))
+    assert chosen[-1] == pytest.approx(option("speed").word_range.high * 60)

@@ -562,9 +562,11 @@ class Climber:
             wheel_speed = start_ws = wheel_speed * speed / self.plan.speed
             next_auto = t0 + THERMAL_EVERY_S
         self.monitor.start_drive(t0, wheel_speed, speed, target - self.odometry)
-        ramp = self.plan.wheel_ramp
+        ramp = ramp_out = self.plan.wheel_ramp
+        if auto is not None:  # the grip's step at a time down as up (climb_speed.grip_ceiling)
+            ramp_out = ramp * max(1.0, speed / self.plan.speed)
         # a raised-cosine ramp out covers half the distance full speed would over its time
-        braking = 0.5 * ramp * abs(wheel_speed) * self.robot.wheel_radius * self._rise_sine
+        braking = 0.5 * ramp_out * abs(wheel_speed) * self.robot.wheel_radius * self._rise_sine
         stop_at: float | None = None  # when the ramp out began
         h0, t_path, changed_at = self._height(), t0, t0
         while True:
@@ -574,22 +576,23 @@ class Climber:
                 # regulated online: a new choice ramps the wheels over to it, and the monitor and
                 # the planned path start again from here at the new speed
                 next_auto = now + THERMAL_EVERY_S
-                choice = auto.choose(self.link.clock.now(), height)
+                choice = auto.choose(self.link.clock.now(), height, speed)
                 if abs(choice.speed / speed - 1.0) > AUTO_STEP:
                     start_ws = self._ramped(start_ws, wheel_speed, now - changed_at, ramp)
                     wheel_speed *= choice.speed / speed
                     speed = self._auto_speed(auto, choice)
                     self.monitor.start_drive(now, wheel_speed, speed, target - height)
-                    braking = 0.5 * ramp * abs(wheel_speed) * self.robot.wheel_radius * self._rise_sine
+                    ramp_out = ramp * max(1.0, speed / self.plan.speed)
+                    braking = 0.5 * ramp_out * abs(wheel_speed) * self.robot.wheel_radius * self._rise_sine
                     h0, t_path, changed_at = height, now, now
             to_go = (target - height) if up else (height - target)
             # the thermal guard wants the squeeze lowered or the robot down: ramp out, never step
             if stop_at is None and (to_go <= braking or (up and (self._turn_back is not None
                                                                   or self._relax is not None))):
                 stop_at = now
-            if stop_at is not None and now - stop_at >= ramp:
+            if stop_at is not None and now - stop_at >= ramp_out:
                 break
-            share = _ramp(now - t0, ramp) * (1.0 if stop_at is None else 1.0 - _ramp(now - stop_at, ramp))
+            share = _ramp(now - t0, ramp) * (1.0 if stop_at is None else 1.0 - _ramp(now - stop_at, ramp_out))
             # at full speed the measured height closes on the plan (the ramp in lags it by half its time)
             closing = self._closing(h0 + speed * (now - t_path - 0.5 * ramp), speed) if share == 1.0 else 1.0
             running = self._ramped(start_ws, wheel_speed, now - changed_at, ramp)

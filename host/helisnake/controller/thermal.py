@@ -141,9 +141,10 @@ class ThermalObserver:
 class SpeedChoice:
     """What `--speed auto` chose, and from what (model/climb_speed.py). m/s, V, °C, s."""
 
-    speed: float  # the climb speed chosen: the wheels' ceiling, capped
+    speed: float  # the climb speed chosen: the least of the wheels' ceiling, the grip's and the cap
     ceiling: float  # the fastest the wheels' speed-torque line allows at `supply`
     cap: float  # the options table's most
+    grip: float  # the fastest the squeeze loop's grip holds, ramped from the running speed
     slowest: float  # the slowest whose trip ends before the hottest servo's limit less the margin
     supply: float
     wheel_load: float  # share of stall the most loaded wheel needs
@@ -154,7 +155,8 @@ class SpeedChoice:
         return self.speed >= self.slowest
 
     def text(self, robot: Robot, limit: float) -> str:
-        by = "the options' cap" if self.cap < self.ceiling else "the wheels' speed-torque line"
+        by = ("the grip, ramped from the running speed" if self.grip < min(self.cap, self.ceiling) else
+              "the options' cap" if self.cap < self.ceiling else "the wheels' speed-torque line")
         f = self.forecast
         heat = ("no servo heads for its limit at its present load" if not math.isfinite(f.seconds) else
                 f"{robot.servo_name(f.index)} reaches {limit - climb_speed.TEMPERATURE_MARGIN_C:g} °C (its limit less "
@@ -163,7 +165,8 @@ class SpeedChoice:
         verdict = "" if self.keeps_cool else ": no speed keeps it below; the guard turns back in time"
         return (f"speed auto: {self.speed * 60:.2f} m/min ({by}: the wheels allow {self.ceiling * 60:.2f} m/min "
                 f"at {self.supply:.1f} V with {climb_speed.WHEEL_TORQUE_MARGIN:g}× the most loaded wheel's "
-                f"{self.wheel_load:.0%} of stall, the cap {self.cap * 60:g}); {heat}{verdict}")
+                f"{self.wheel_load:.0%} of stall, the grip {self.grip * 60:.2f}, the cap {self.cap * 60:g}); "
+                f"{heat}{verdict}")
 
 
 CRAWL = 0.05  # of the cap: the slowest auto ever commands
@@ -176,13 +179,15 @@ class AutoSpeed:
     def __init__(self, robot: Robot, observer: ThermalObserver, pitch: float, height: float,
                  descent_speed: float, cap: float, wheel_load: float = 0.0) -> None:
         """`wheel_load`: the grip analysis' share of stall the most loaded wheel carries, the
-        least the choice counts on before the wheels have reported."""
+        least the choice counts on before the wheels have reported. `descent_speed`, the
+        plan's fixed speed, is also the grip's step (climb_speed.grip_ceiling)."""
         self.robot, self.observer, self.pitch = robot, observer, pitch
         self.height, self.descent_speed, self.cap = height, descent_speed, cap
         self.wheel_load = wheel_load
 
-    def choose(self, t: float, climbed: float) -> SpeedChoice:
-        """The speed for the rest of the climb, at time t (link clock) with `climbed` m done."""
+    def choose(self, t: float, climbed: float, running: float = 0.0) -> SpeedChoice:
+        """The speed for the rest of the climb, at time t (link clock) with `climbed` m done,
+        the wheels running at `running` m/s up the pole (0: from rest)."""
         o = self.observer
         wheels = slice(self.robot.n_joint_servos, self.robot.n_servos)
         supply = float(np.min(o.supply[wheels]))
@@ -192,5 +197,7 @@ class AutoSpeed:
         f = o.forecast(t, margin=climb_speed.TEMPERATURE_MARGIN_C)
         slowest = climb_speed.slowest_speed(f.seconds, max(self.height - climbed, 0.0), self.height,
                                             self.descent_speed)
+        held = climb_speed.grip_ceiling(running, self.descent_speed)
         # a wheel that cannot carry its load at any speed still gets a crawl: the monitor judges it
-        return SpeedChoice(max(min(ceiling, self.cap), CRAWL * self.cap), ceiling, self.cap, slowest, supply, load, f)
+        return SpeedChoice(max(min(ceiling, self.cap, held), CRAWL * self.cap), ceiling, self.cap, held, slowest,
+                           supply, load, f)

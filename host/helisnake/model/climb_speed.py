@@ -2,7 +2,7 @@
 climbing robot: the fastest climb that keeps every servo below its temperature limit with a
 margin.
 
-Two bounds, from the models:
+Three bounds:
 
 - The wheels' speed–torque line. A DC motor at full duty gives τ(ω) = τ_s (1 − ω/ω₀), and
   stall torque and no-load speed both scale with the supply (model/thermal.py: the twin's
@@ -19,6 +19,18 @@ Two bounds, from the models:
   margin; the fastest speed is the wheels'. When even that is too slow, no speed keeps
   every servo below its limit: the climb goes at the fastest and the thermal guard turns it
   back in time.
+
+- The grip. The squeeze loop (controller/squeeze.py) holds the grip at its target force, but
+  it answers a disturbance over seconds, and the drive's first pull on the coil is one: the
+  wheels breaking away wind the coil up and shed its normal force before the loop can press
+  again. On the twin at the maker's 18.5 V rating the paper's coil ramped from rest over the
+  wheels' ramp (0.3 s) to 1 m/min dips to ~33 of its 47 N and holds; to 1.5 m/min it sheds it
+  all and slides, to 3 m/min likewise, and a stop from 3 m/min in one ramp slides too (plant).
+  The model cannot say how fast the loop recovers, so the bound is the one speed the plan's
+  grip is known to hold from rest, the plan's own (the speed every climb starts at), as a
+  step: a climb rises from rest to it, then by at most it per re-choice, once rolling (a
+  step from a rolling coil asks less of the grip than the breakaway), and ramps back down
+  to rest over as many wheel ramps as it rose by steps.
 """
 
 from __future__ import annotations
@@ -41,6 +53,13 @@ def wheel_speed_ceiling(robot: Robot, supply_v: float, load: float) -> float:
     if scale <= 0:
         return 0.0
     return max(0.0, robot.wheel_no_load_speed * scale * (1.0 - WHEEL_TORQUE_MARGIN * abs(load) / scale))
+
+
+def grip_ceiling(running: float, step: float) -> float:
+    """m/s: the fastest climb the squeeze loop's grip holds when the wheels ramp to it from
+    `running` m/s (0: from rest), `step` being the speed the grip is known to hold ramped
+    from rest (see the module docstring)."""
+    return abs(running) + step
 
 
 def climb_speed(robot: Robot, pitch: float, wheel_speed: float) -> float:
