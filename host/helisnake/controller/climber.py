@@ -57,6 +57,7 @@ from helisnake.controller.phases import PhaseName
 from helisnake.controller.schedule import CycleSchedule, LoopPriority, wall_clock_section
 from helisnake.controller.shape import ShapeTrajectory, min_jerk, shape_trajectory
 from helisnake.controller.squeeze import TORQUE_SHARE, SqueezeLoop
+from helisnake.controller.supply import SupplyTrend, supply_floor
 from helisnake.controller.thermal import AutoSpeed, Forecast, SpeedChoice, ThermalObserver
 from helisnake.errors import HelisnakeError
 from helisnake.link import LinkLost
@@ -271,6 +272,7 @@ class Climber:
                                option("speed").word_range.high,
                                0.0 if grip is None else grip.wheel_torque / grip.wheel_stall_torque)
                      if plan.auto_speed else None)
+        self.supply = SupplyTrend()  # the bus voltage's trend: a sagging pack brings the robot down too
         self._thermal_fed: dict[int, float] = {}
         self._next_forecast = 0.0
         self._turn_back: str | None = None  # why the thermal guard wants the robot down
@@ -288,6 +290,8 @@ class Climber:
         self.helix = make_helix(plan.pitch, robot.links, robot.link_length,
                                 pole_diameter=plan.pole_diameter, wheel_offset=robot.wheel_offset)
         check_coil(self.helix, robot)  # a coil the robot cannot hang on is refused before the port
+        self._supply_floor = self.limits.min_voltage if grip is None else supply_floor(
+            robot, self.helix.radius, grip, self.limits.min_voltage, self.limits.max_load)
         self.velocity = climb_velocity(plan.speed, plan.pitch, self.helix.pole_radius, robot.wheel_radius)
         kappa = 1.0 / self.helix.radius
         self.wrap = shape_trajectory(robot, plan.pitch, 0.0, kappa, plan.wrap_speed, what="wrap")
@@ -858,6 +862,7 @@ class Climber:
                 self._thermal_fed[index] = state.time
                 self.thermal.update(index, state.time, state.temperature,
                                     state.torque / STALL_TORQUE_NM, state.voltage)
+                self.supply.update(state.time, state.voltage)
         now = self.link.clock.now()
         if now < self._next_forecast or self._turn_back is not None:
             return
@@ -880,12 +885,15 @@ class Climber:
                 return
             self._relax = reason
             return
+        why = None
         if f.seconds < need:
-            self._turn_back = (
-                f"{self.robot.servo_name(f.index)} would reach its {self.thermal.limit[f.index]:g} °C limit in "
-                f"{format_duration(f.seconds)} (case {f.case:.0f} °C, winding ~{f.winding:.0f} °C); coming "
-                f"down {self.odometry:.2f} m takes {format_duration(down)}: descending now, at "
-                f"{self._now():.0f} s")
+            why = (f"{self.robot.servo_name(f.index)} would reach its {self.thermal.limit[f.index]:g} °C limit in "
+                   f"{format_duration(f.seconds)} (case {f.case:.0f} °C, winding ~{f.winding:.0f} °C)")
+        elif (v := self.supply.forecast(now, self._supply_floor)).seconds < need:
+            why = v.text()  # held below it, the robot could not come down any more
+        if why is not None:
+            self._turn_back = (f"{why}; coming down {self.odometry:.2f} m takes {format_duration(down)}: "
+                               f"descending now, at {self._now():.0f} s")
 
     def _on_the_way_up(self) -> bool:
         """Climbing, or holding where the climb reached, on the pole above its foot."""
