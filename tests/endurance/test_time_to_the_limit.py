@@ -1,7 +1,8 @@
 """Predicted against measured time to the temperature limit (issue target: within 15 %), on the
 twin: the paper's robot climbs towards 3 m with the squeeze loop and holds there, the thermal
-guard off, until a servo's alarm. In a 65 °C world the limit comes 0.7 m up, a minute into
-the climb (make bench-endurance runs the same at 25 °C, where it comes 2.9 m up).
+guard off, until a servo's alarm. In a 65 °C world the limit comes 0.9 m up, 55 s into the
+climb (make bench-endurance runs the same at 25 °C, where at the maker's 18.5 V rating the
+robot reaches the top and the limit comes 44 s into the hold there).
 
 Ground truth is the twin's own case node crossing the Temperature Limit (the alarm looks at
 the case sensor); the predictions are the planner's, made before the run from the regulated
