@@ -69,7 +69,7 @@ def test_the_robot_comes_down_before_the_supply_sags_below_what_the_grip_stands(
     said = [a for a in result.thermal_actions if a.startswith("the supply would fall")]
     assert said and "descending now" in said[0], result.thermal_actions
     assert not result.faults and result.in_hold
-    assert seen["top"] > 0.8 * HEIGHT  # it climbed, then
+    assert seen["top"] > 0.6 * HEIGHT  # it climbed (by odometry: the wound-up coil skids, ~25 % less), then
     assert -0.12 < seen["final"] < 0.02  # back at the foot (a fallen coil lies on the floor, 0.15 m below)
     assert not seen["off"]
     # up the pole the supply never fell below the health check's lowest (ground truth)
