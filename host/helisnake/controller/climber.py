@@ -57,6 +57,7 @@ from helisnake.controller.phases import PhaseName
 from helisnake.controller.schedule import CycleSchedule, LoopPriority, wall_clock_section
 from helisnake.controller.shape import ShapeTrajectory, min_jerk, shape_trajectory
 from helisnake.controller.squeeze import AVERAGE_S, TORQUE_SHARE, SqueezeLoop
+from helisnake.controller.supply import SupplyTrend, supply_floor
 from helisnake.controller.thermal import AutoSpeed, Forecast, SpeedChoice, ThermalObserver
 from helisnake.errors import HelisnakeError
 from helisnake.link import LinkLost
@@ -286,6 +287,7 @@ class Climber:
                                option("speed").word_range.high,
                                0.0 if grip is None else grip.wheel_torque / grip.wheel_stall_torque)
                      if plan.auto_speed else None)
+        self.supply = SupplyTrend()  # the bus voltage's trend: a sagging pack brings the robot down too
         self._thermal_fed: dict[int, float] = {}
         self._next_forecast = 0.0
         self._turn_back: str | None = None  # why the thermal guard wants the robot down
@@ -303,6 +305,8 @@ class Climber:
         self.helix = make_helix(plan.pitch, robot.links, robot.link_length,
                                 pole_diameter=plan.pole_diameter, wheel_offset=robot.wheel_offset)
         check_coil(self.helix, robot)  # a coil the robot cannot hang on is refused before the port
+        self._supply_floor = self.limits.min_voltage if grip is None else supply_floor(
+            robot, self.helix.radius, grip, self.limits.min_voltage, self.limits.max_load)
         self.velocity = climb_velocity(plan.speed, plan.pitch, self.helix.pole_radius, robot.wheel_radius)
         kappa = 1.0 / self.helix.radius
         self.wrap = shape_trajectory(robot, plan.pitch, 0.0, kappa, plan.wrap_speed, what="wrap")
@@ -577,9 +581,11 @@ class Climber:
             wheel_speed = start_ws = wheel_speed * speed / self.plan.speed
             next_auto = t0 + THERMAL_EVERY_S
         self.monitor.start_drive(t0, wheel_speed, speed, target - self.odometry)
-        ramp = self.plan.wheel_ramp
+        ramp = ramp_out = self.plan.wheel_ramp
+        if auto is not None:  # the grip's step at a time down as up (climb_speed.grip_ceiling)
+            ramp_out = ramp * max(1.0, speed / self.plan.speed)
         # a raised-cosine ramp out covers half the distance full speed would over its time
-        braking = 0.5 * ramp * abs(wheel_speed) * self.robot.wheel_radius * self._rise_sine
+        braking = 0.5 * ramp_out * abs(wheel_speed) * self.robot.wheel_radius * self._rise_sine
         stop_at: float | None = None  # when the ramp out began
         h0, t_path, changed_at = self._height(), t0, t0
         while True:
@@ -589,22 +595,23 @@ class Climber:
                 # regulated online: a new choice ramps the wheels over to it, and the monitor and
                 # the planned path start again from here at the new speed
                 next_auto = now + THERMAL_EVERY_S
-                choice = auto.choose(self.link.clock.now(), height)
+                choice = auto.choose(self.link.clock.now(), height, speed)
                 if abs(choice.speed / speed - 1.0) > AUTO_STEP:
                     start_ws = self._ramped(start_ws, wheel_speed, now - changed_at, ramp)
                     wheel_speed *= choice.speed / speed
                     speed = self._auto_speed(auto, choice)
                     self.monitor.start_drive(now, wheel_speed, speed, target - height)
-                    braking = 0.5 * ramp * abs(wheel_speed) * self.robot.wheel_radius * self._rise_sine
+                    ramp_out = ramp * max(1.0, speed / self.plan.speed)
+                    braking = 0.5 * ramp_out * abs(wheel_speed) * self.robot.wheel_radius * self._rise_sine
                     h0, t_path, changed_at = height, now, now
             to_go = (target - height) if up else (height - target)
             # the thermal guard wants the squeeze lowered or the robot down: ramp out, never step
             if stop_at is None and (to_go <= braking or (up and (self._turn_back is not None
                                                                   or self._relax is not None))):
                 stop_at = now
-            if stop_at is not None and now - stop_at >= ramp:
+            if stop_at is not None and now - stop_at >= ramp_out:
                 break
-            share = _ramp(now - t0, ramp) * (1.0 if stop_at is None else 1.0 - _ramp(now - stop_at, ramp))
+            share = _ramp(now - t0, ramp) * (1.0 if stop_at is None else 1.0 - _ramp(now - stop_at, ramp_out))
             # at full speed the measured height closes on the plan (the ramp in lags it by half its time)
             closing = self._closing(h0 + speed * (now - t_path - 0.5 * ramp), speed) if share == 1.0 else 1.0
             running = self._ramped(start_ws, wheel_speed, now - changed_at, ramp)
@@ -880,6 +887,7 @@ class Climber:
                 self._thermal_fed[index] = state.time
                 self.thermal.update(index, state.time, state.temperature,
                                     state.torque / STALL_TORQUE_NM, state.voltage)
+                self.supply.update(state.time, state.voltage)
         now = self.link.clock.now()
         if now < self._next_forecast or self._turn_back is not None:
             return
@@ -902,12 +910,15 @@ class Climber:
                 return
             self._relax = reason
             return
+        why = None
         if f.seconds < need:
-            self._turn_back = (
-                f"{self.robot.servo_name(f.index)} would reach its {self.thermal.limit[f.index]:g} °C limit in "
-                f"{format_duration(f.seconds)} (case {f.case:.0f} °C, winding ~{f.winding:.0f} °C); coming "
-                f"down {self.odometry:.2f} m takes {format_duration(down)}: descending now, at "
-                f"{self._now():.0f} s")
+            why = (f"{self.robot.servo_name(f.index)} would reach its {self.thermal.limit[f.index]:g} °C limit in "
+                   f"{format_duration(f.seconds)} (case {f.case:.0f} °C, winding ~{f.winding:.0f} °C)")
+        elif (v := self.supply.forecast(now, self._supply_floor)).seconds < need:
+            why = v.text()  # held below it, the robot could not come down any more
+        if why is not None:
+            self._turn_back = (f"{why}; coming down {self.odometry:.2f} m takes {format_duration(down)}: "
+                               f"descending now, at {self._now():.0f} s")
 
     def _on_the_way_up(self) -> bool:
         """Climbing, or holding where the climb reached, on the pole above its foot."""
