@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import argparse
 import ast
+import compileall
 import json
 import os
 import shlex
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
@@ -28,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+WORKER = ROOT / "scripts" / "mutation_worker.py"
 PACKAGE = Path("host/helisnake")
 OUT = ROOT / "build" / "mutation"
 # what the copy leaves out: the venv, history and builds the guarding tests do not use
@@ -56,7 +59,7 @@ EXCLUDED = [
 ]
 # -x: a killed mutant costs its first failing test only; the plugins left out cost a second
 # of start-up per mutant (hypothesis' tests run without its pytest plugin)
-PYTEST = ["-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-p", "no:benchmark",
+PYTEST = ["-x", "-q", "-p", "no:cacheprovider", "-p", "no:benchmark",
           "-p", "no:hypothesispytest", "-o", "addopts=", "-W", "ignore"]
 
 
@@ -98,6 +101,11 @@ def copy_tree(g: Guarded) -> Path:
         shutil.rmtree(tree)
     shutil.copytree(ROOT, tree, ignore=lambda d, names: [n for n in names if n in NOT_COPIED],
                     symlinks=True)
+    # bytecode checked by the source's hash: a mutant (whatever its timestamp) is compiled
+    # afresh, every other module is read from its .pyc instead of compiled once per mutant
+    for part in ("host", "tests"):
+        compileall.compile_dir(tree / part, quiet=1,
+                               invalidation_mode=compileall.py_compile.PycInvalidationMode.CHECKED_HASH)
     return tree
 
 
@@ -108,8 +116,18 @@ def env(tree: Path) -> dict[str, str]:
     return e
 
 
+def pytest_args(g: Guarded) -> list[str]:
+    return [*PYTEST, *g.tests]
+
+
+def socket_path(g: Guarded) -> str:
+    # a unix socket's path is at most 107 bytes: not under the tree, whose path may be long
+    return str(Path(tempfile.gettempdir()) / f"helisnake-mutation.{os.getpid()}.{g.name}.sock")
+
+
 def test_command(g: Guarded) -> list[str]:
-    return [sys.executable, *PYTEST, *g.tests]
+    """A mutant's tests: a client of the module's warm pytest (scripts/mutation_worker.py)."""
+    return [sys.executable, "-S", "-I", str(WORKER), "run", socket_path(g)]
 
 
 def cosmic_ray(tree: Path, *args: str) -> None:
@@ -169,10 +187,17 @@ def skip_unjudged(path: Path, db: Path) -> None:
                                                        worker_outcome=WorkerOutcome.SKIPPED))
 
 
+def durations(g: Guarded) -> Path:
+    return OUT / f"{g.name}.durations.json"
+
+
 def baseline(g: Guarded, tree: Path) -> float:
-    """The guarding tests on the unmutated tree: they must pass; their time sets the timeout."""
+    """The guarding tests on the unmutated tree: they must pass; their time sets the timeout,
+    and each test's time the order the mutants run them in (fastest first)."""
     start = time.monotonic()
-    run = subprocess.run(test_command(g), cwd=tree, env=env(tree), capture_output=True, text=True)
+    run = subprocess.run([sys.executable, str(WORKER), "baseline", str(durations(g)), "--",
+                          *pytest_args(g)],
+                         cwd=tree, env=env(tree), capture_output=True, text=True)
     took = time.monotonic() - start
     if run.returncode != 0:
         tail = "\n".join((run.stdout + run.stderr).strip().splitlines()[-15:])
@@ -223,7 +248,19 @@ def _run(g: Guarded, tree: Path) -> Score:
     print(f"{g.module}: {pending} mutants against {len(g.tests)} test file(s), "
           f"baseline {took:.1f} s, about {pending * took / 60:.0f} min", flush=True)
     start = time.monotonic()
-    cosmic_ray(tree, "cosmic-ray", "exec", str(cfg), str(db))
+    sock = socket_path(g)
+    Path(sock).unlink(missing_ok=True)
+    server = subprocess.Popen([sys.executable, str(WORKER), "serve", sock, str(tree), str(durations(g)),
+                               "--", *pytest_args(g)], cwd=tree, env=env(tree), stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        if server.stdout.readline().strip() != "ready":
+            sys.exit(f"mutation: {g.module}: the warm pytest did not start")
+        cosmic_ray(tree, "cosmic-ray", "exec", str(cfg), str(db))
+    finally:
+        server.kill()
+        server.wait()
+        Path(sock).unlink(missing_ok=True)
     seconds = time.monotonic() - start
     killed = total = 0
     survivors = []
