@@ -18,6 +18,7 @@ import ast
 import compileall
 import json
 import os
+import resource
 import shlex
 import shutil
 import subprocess
@@ -28,6 +29,8 @@ import tomllib
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+
+import mutation_worker as worker
 
 ROOT = Path(__file__).resolve().parent.parent
 WORKER = ROOT / "scripts" / "mutation_worker.py"
@@ -187,16 +190,16 @@ def skip_unjudged(path: Path, db: Path) -> None:
                                                        worker_outcome=WorkerOutcome.SKIPPED))
 
 
-def durations(g: Guarded) -> Path:
-    return OUT / f"{g.name}.durations.json"
+def baseline_file(g: Guarded) -> Path:
+    return OUT / f"{g.name}.baseline.json"
 
 
 def baseline(g: Guarded, tree: Path) -> float:
     """The guarding tests on the unmutated tree: they must pass; their time sets the timeout,
-    and each test's time the order the mutants run them in (fastest first)."""
+    and each test's time and the lines it runs the order the mutants run them in."""
     start = time.monotonic()
-    run = subprocess.run([sys.executable, str(WORKER), "baseline", str(durations(g)), "--",
-                          *pytest_args(g)],
+    run = subprocess.run([sys.executable, str(WORKER), "baseline", str(baseline_file(g)),
+                          str(tree / PACKAGE / g.module), "--", *pytest_args(g)],
                          cwd=tree, env=env(tree), capture_output=True, text=True)
     took = time.monotonic() - start
     if run.returncode != 0:
@@ -210,7 +213,8 @@ class Score:
     killed: int
     total: int
     survivors: list[str]
-    seconds: float
+    seconds: float  # the mutants' wall time
+    cpu: float  # s of CPU the mutants' tests took
 
     @property
     def share(self) -> float:
@@ -250,13 +254,15 @@ def _run(g: Guarded, tree: Path) -> Score:
     start = time.monotonic()
     sock = socket_path(g)
     Path(sock).unlink(missing_ok=True)
-    server = subprocess.Popen([sys.executable, str(WORKER), "serve", sock, str(tree), str(durations(g)),
-                               "--", *pytest_args(g)], cwd=tree, env=env(tree), stdout=subprocess.PIPE,
-                              text=True)
+    server = subprocess.Popen([sys.executable, str(WORKER), "serve", sock, str(tree),
+                               str(tree / PACKAGE / g.module), str(baseline_file(g)), "--", *pytest_args(g)],
+                              cwd=tree, env=env(tree), stdout=subprocess.PIPE, text=True)
+    cpu = float("nan")
     try:
         if server.stdout.readline().strip() != "ready":
             sys.exit(f"mutation: {g.module}: the warm pytest did not start")
         cosmic_ray(tree, "cosmic-ray", "exec", str(cfg), str(db))
+        cpu = worker.stop(sock)
     finally:
         server.kill()
         server.wait()
@@ -274,7 +280,7 @@ def _run(g: Guarded, tree: Path) -> Score:
             else:
                 killed += 1
     survivors.sort(key=lambda s: int(s.split(":")[1].split()[0]))
-    return Score(killed, total, survivors, seconds)
+    return Score(killed, total, survivors, seconds, cpu)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -292,10 +298,15 @@ def main(argv: list[str] | None = None) -> int:
     with ThreadPoolExecutor(args.jobs) as pool:
         for g, s in zip(rows, pool.map(run, rows)):
             scores[g.module] = (g, s)
-            print(f"{g.module}: {s.killed}/{s.total} killed ({s.share:.1%}) in {s.seconds / 60:.1f} min", flush=True)
+            print(f"{g.module}: {s.killed}/{s.total} killed ({s.share:.1%}) in {s.seconds / 60:.1f} min, "
+                  f"{s.cpu / 60:.1f} min of CPU, load {os.getloadavg()[0]:.1f}", flush=True)
             for line in s.survivors:
                 print(line, flush=True)
-    print(f"\nmutation score per module ({(time.monotonic() - begin) / 60:.1f} min):")
+    used = resource.getrusage(resource.RUSAGE_CHILDREN)
+    print(f"\nmutation score per module ({(time.monotonic() - begin) / 60:.1f} min, "
+          f"{sum(s.cpu for _, s in scores.values()) / 60:.1f} min of the mutants' CPU, "
+          f"{(used.ru_utime + used.ru_stime) / 60:.1f} min of CPU in all, "
+          f"load {os.getloadavg()[0]:.1f}):")
     below = []
     for g, s in scores.values():
         verdict = "" if g.target is None else ("  ok" if s.share >= g.target else "  BELOW")

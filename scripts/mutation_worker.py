@@ -5,14 +5,15 @@ and MuJoCo again (about 0.7 s of CPU each, more than most mutants' tests).
 
 The server imports only what lives outside the tree (the third-party packages the tests load);
 each child imports helisnake and the tests from the tree's files, so it sees the mutant
-cosmic-ray has just written. Each child runs the module's tests fastest first (their times
-from the baseline run, written by this file's plugin), so with -x a killed mutant costs its
-quickest failing test.
+cosmic-ray has just written. Each child runs only the tests that run the lines the mutant
+changed (coverage per test, from the baseline run), fastest first, so with -x a killed mutant
+costs its quickest failing test and a mutant no test reaches costs nothing.
 
-    mutation_worker.py baseline DURATIONS -- PYTEST_ARGS...            the unmutated run, timed
-    mutation_worker.py serve SOCKET TREE DURATIONS -- PYTEST_ARGS...   the server, per module
-    mutation_worker.py run SOCKET                                      a mutant's test command
-    mutation_worker.py stop SOCKET
+    mutation_worker.py baseline OUT MODULE -- PYTEST_ARGS...            the unmutated run
+    mutation_worker.py serve SOCKET TREE MODULE OUT -- PYTEST_ARGS...   the server, per module
+    mutation_worker.py run SOCKET                                       a mutant's test command
+
+scripts/mutation.py stops the server with `stop()` and reads its children's CPU time.
 
 `run` hands its stdout and stderr to the server, which gives them to the child, and exits with
 the child's pytest status. When cosmic-ray kills a `run` on its timeout, the server sees the
@@ -24,6 +25,7 @@ from __future__ import annotations
 import importlib
 import json
 import os
+import resource
 import select
 import signal
 import socket
@@ -32,28 +34,102 @@ import sys
 from pathlib import Path
 
 
-class Fastest:
-    """A pytest plugin: items ordered by their baseline time (unknown ones last), or, with
-    `record`, each test's time written to `durations` when the run ends."""
+class Baseline:
+    """A pytest plugin for the unmutated run: each test's time, the lines of the guarded module
+    each test runs (coverage, one context per test), and the tests that start a process
+    (coverage cannot see into it). Written to `out` as JSON when the run ends."""
 
-    def __init__(self, durations: Path, record: bool = False) -> None:
-        self.durations = durations
-        self.record = record
+    def __init__(self, out: Path, module: Path) -> None:
+        import coverage
+        self.out = out
+        self.module = str(module.resolve())
+        self.cov = coverage.Coverage(data_file=None, include=[self.module])
         self.times: dict[str, float] = {}
-        if not record and durations.exists():
-            self.times = json.loads(durations.read_text())
+        self.spawners: set[str] = set()
+        self.current = ""
 
-    def pytest_collection_modifyitems(self, items: list) -> None:
-        if not self.record:
-            items.sort(key=lambda i: self.times.get(i.nodeid, float("inf")))
+    def start(self) -> None:
+        import subprocess
+        popen_init = subprocess.Popen.__init__
+        plugin = self
+
+        def spy(self_, *a, **kw):  # noqa: ANN001, ANN202
+            plugin.spawners.add(plugin.current)
+            popen_init(self_, *a, **kw)
+        subprocess.Popen.__init__ = spy
+        self.cov.start()
+
+    def pytest_runtest_setup(self, item) -> None:
+        # a fixture's lines count for every test (a module's fixture runs in its first test only)
+        self.current = item.nodeid
+        self.cov.switch_context("fixture")
+
+    def pytest_runtest_call(self, item) -> None:
+        self.cov.switch_context(item.nodeid)
+
+    def pytest_runtest_teardown(self, item) -> None:
+        self.cov.switch_context("fixture")
 
     def pytest_runtest_logreport(self, report) -> None:
-        if self.record:
-            self.times[report.nodeid] = self.times.get(report.nodeid, 0.0) + report.duration
+        self.times[report.nodeid] = self.times.get(report.nodeid, 0.0) + report.duration
 
     def pytest_sessionfinish(self) -> None:
-        if self.record:
-            self.durations.write_text(json.dumps(self.times, indent=0))
+        self.cov.stop()
+        lines = self.cov.get_data().contexts_by_lineno(self.module)
+        self.out.write_text(json.dumps({"times": self.times, "spawners": sorted(self.spawners - {""}),
+                                        "lines": {str(n): sorted(c) for n, c in lines.items()}}))
+
+
+class Order:
+    """A pytest plugin for a mutant: only the tests that run its changed lines, fastest first
+    (with the ones that start a process, which coverage cannot see into). A mutant on lines no
+    test runs runs nothing: it survives, as it would after the whole run. A line run at import
+    or in a fixture runs every test. Leaving a test out can only let a mutant survive, never
+    kill one: an error here makes the score lower, not higher."""
+
+    def __init__(self, baseline: dict, changed: set[int]) -> None:
+        self.times: dict[str, float] = baseline["times"]
+        self.spawners = set(baseline["spawners"])
+        by_line = baseline["lines"]
+        self.reaching: set[str] = set().union(*(by_line.get(str(n), ()) for n in changed))
+        # run at import ("": the module's own lines) or in a fixture: every test depends on it
+        self.everyone = not changed or bool(self.reaching & {"", "fixture"})
+
+    def pytest_collection_modifyitems(self, items: list, config) -> None:
+        left = [i for i in items if not (self.everyone or i.nodeid in self.reaching or i.nodeid in self.spawners)]
+        if left:
+            config.hook.pytest_deselected(items=left)
+        items[:] = sorted((i for i in items if i not in left),
+                          key=lambda i: self.times.get(i.nodeid, float("inf")))
+
+
+def changed_lines(original: list[str], now: list[str]) -> set[int]:
+    """The original's line numbers (1-based) a mutant changed, widened to the whole statement
+    each sits in (a statement over several lines may be traced at any of them)."""
+    import difflib
+    changed: set[int] = set()
+    for tag, i1, i2, _, _ in difflib.SequenceMatcher(None, original, now, autojunk=False).get_opcodes():
+        if tag != "equal":
+            changed.update(range(i1 + 1, max(i2, i1 + 1) + 1))
+    return changed
+
+
+def statements(text: str) -> dict[int, range]:
+    """For each line, the lines of the innermost simple statement that holds it."""
+    import ast
+    spans: dict[int, range] = {}
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.stmt):
+            # a compound statement by its header only (up to its body), a decorated one from
+            # its first decorator
+            body = getattr(node, "body", None)
+            first = min([node.lineno, *(d.lineno for d in getattr(node, "decorator_list", ()))])
+            last = node.end_lineno if not body else max(node.lineno, body[0].lineno - 1)
+            span = range(first, last + 1)
+            for n in span:
+                if n not in spans or len(span) < len(spans[n]):
+                    spans[n] = span
+    return spans
 
 
 def third_party(tree: Path) -> list[str]:
@@ -84,9 +160,12 @@ def third_party(tree: Path) -> list[str]:
 PYTEST_ARGS: list[str] = []
 
 
-def serve(sock_path: str, tree: Path, durations: Path, args: list[str]) -> None:
+def serve(sock_path: str, tree: Path, module: Path, baseline_file: Path, args: list[str]) -> None:
     PYTEST_ARGS[:] = args
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # a forked child with a thread pool
+    baseline = json.loads(baseline_file.read_text())
+    original = module.read_text()  # read before cosmic-ray's first mutant
+    spans = statements(original)
     for name in third_party(tree):
         try:
             importlib.import_module(name)
@@ -102,23 +181,38 @@ def serve(sock_path: str, tree: Path, durations: Path, args: list[str]) -> None:
         with conn:
             msg, fds, _, _ = socket.recv_fds(conn, 16, 2)
             if msg == b"stop":
+                usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+                conn.sendall(struct.pack("!d", usage.ru_utime + usage.ru_stime))
                 return
             pid = os.fork()
             if pid == 0:
                 srv.close()
                 conn.close()
-                os.setpgid(0, 0)
+                os.setpgid(0, 0)  # its own group, so a timeout kills what the tests started
+                die_with_parent()
                 os.dup2(fds[0], 1)
                 os.dup2(fds[1], 2)
-                code = pytest.main(list(args), plugins=[Fastest(durations)])
+                lines = changed_lines(original.splitlines(), module.read_text().splitlines())
+                widened = {n for line in lines for n in spans.get(line, (line,))}
+                code = pytest.main(list(args), plugins=[Order(baseline, widened)])
                 sys.stdout.flush()
                 sys.stderr.flush()
-                os._exit(int(code))
+                # nothing collected: no test reaches the mutant, which survives
+                os._exit(0 if code == pytest.ExitCode.NO_TESTS_COLLECTED else int(code))
             for fd in fds:
                 os.close(fd)
             status = watch(conn, pid)
             if status is not None:
                 conn.sendall(struct.pack("!i", status))
+
+
+def die_with_parent() -> None:
+    """The child is in a group of its own, which a ^C or a kill of the run does not reach:
+    the kernel kills it when the server goes (Linux's PR_SET_PDEATHSIG)."""
+    import ctypes
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    if os.getppid() == 1:  # the server went before the call took
+        os._exit(1)
 
 
 def watch(conn: socket.socket, pid: int) -> int | None:
@@ -138,12 +232,10 @@ def watch(conn: socket.socket, pid: int) -> int | None:
             return None
 
 
-def run(sock_path: str, message: bytes = b"run") -> int:
+def run(sock_path: str) -> int:
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
         conn.connect(sock_path)
-        socket.send_fds(conn, [message], [1, 2])
-        if message == b"stop":
-            return 0
+        socket.send_fds(conn, [b"run"], [1, 2])
         data = b""
         while len(data) < 4:
             chunk = conn.recv(4 - len(data))
@@ -154,20 +246,35 @@ def run(sock_path: str, message: bytes = b"run") -> int:
     return code if code >= 0 else 1  # a child killed by a signal (a mutant's crash) is a failure
 
 
+def stop(sock_path: str) -> float:
+    """Stops the server; the CPU seconds its children (the mutants' tests) took."""
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
+        conn.connect(sock_path)
+        socket.send_fds(conn, [b"stop"], [1, 2])
+        data = b""
+        while len(data) < 8:
+            chunk = conn.recv(8 - len(data))
+            if not chunk:
+                return float("nan")
+            data += chunk
+    return struct.unpack("!d", data)[0]
+
+
 def main(argv: list[str]) -> int:
     if argv[:1] == ["baseline"] and "--" in argv:
         import pytest
         sep = argv.index("--")
-        return int(pytest.main(argv[sep + 1:], plugins=[Fastest(Path(argv[1]), record=True)]))
+        out, module = argv[1:sep]
+        plugin = Baseline(Path(out), Path(module))
+        plugin.start()
+        return int(pytest.main(argv[sep + 1:], plugins=[plugin]))
     if argv[:1] == ["serve"] and "--" in argv:
         sep = argv.index("--")
-        sock_path, tree, durations = argv[1:sep]
-        serve(sock_path, Path(tree), Path(durations), argv[sep + 1:])
+        sock_path, tree, module, baseline = argv[1:sep]
+        serve(sock_path, Path(tree), Path(module), Path(baseline), argv[sep + 1:])
         return 0
     if argv[:1] == ["run"] and len(argv) == 2:
         return run(argv[1])
-    if argv[:1] == ["stop"] and len(argv) == 2:
-        return run(argv[1], b"stop")
     sys.exit(__doc__)
 
 
