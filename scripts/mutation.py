@@ -295,8 +295,10 @@ def main(argv: list[str] | None = None) -> int:
     scores: dict[str, tuple[Guarded, Score]] = {}
     begin = time.monotonic()
     # each module's mutants are subprocesses (pytest), so threads are enough to run modules side by side
+    # the largest modules first, so that a long one does not start last and run alone
+    by_size = sorted(rows, key=lambda r: -(ROOT / PACKAGE / r.module).stat().st_size)
     with ThreadPoolExecutor(args.jobs) as pool:
-        for g, s in zip(rows, pool.map(run, rows)):
+        for g, s in zip(by_size, pool.map(run, by_size)):
             scores[g.module] = (g, s)
             print(f"{g.module}: {s.killed}/{s.total} killed ({s.share:.1%}) in {s.seconds / 60:.1f} min, "
                   f"{s.cpu / 60:.1f} min of CPU, load {os.getloadavg()[0]:.1f}", flush=True)
@@ -308,7 +310,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{(used.ru_utime + used.ru_stime) / 60:.1f} min of CPU in all, "
           f"load {os.getloadavg()[0]:.1f}):")
     below = []
-    for g, s in scores.values():
+    for g in rows:
+        s = scores[g.module][1]
         verdict = "" if g.target is None else ("  ok" if s.share >= g.target else "  BELOW")
         target = "reported" if g.target is None else f"target {g.target:.0%}"
         print(f"  {g.module:28s} {s.killed:4d}/{s.total:<4d} {s.share:6.1%}  {len(s.survivors):3d} survive  "

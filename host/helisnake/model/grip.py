@@ -152,7 +152,8 @@ def coil_compliance(robot: Robot, pitch: float, radius: float,
 
     # Every joint of a helix has the same angles, so joint 0 stands for all.
     a = (angles(radius + _STEP, pitch) - angles(radius - _STEP, pitch))[0] / (2 * _STEP)
-    b = (angles(radius, pitch + _STEP) - angles(radius, pitch - _STEP))[0] / (2 * _STEP)
+    # ∂q/∂φ up to its scale (1 / 2 step), which the projection below cancels
+    b = (angles(radius, pitch + _STEP) - angles(radius, pitch - _STEP))[0]
     # the part the pitch cannot relax, less what the chain's other modes relax (the
     # energy k|e|²/2 per unit squeeze shrinks by CHAIN_RELAXATION, the errors by its root)
     e = (a - (a @ b) / (b @ b) * b) * math.sqrt(CHAIN_RELAXATION)
