@@ -60,15 +60,26 @@ class Baseline:
         self.cov.start()
 
     def pytest_runtest_setup(self, item) -> None:
-        # a fixture's lines count for every test (a module's fixture runs in its first test only)
         self.current = item.nodeid
-        self.cov.switch_context("fixture")
+        self.cov.switch_context(item.nodeid)
+
+    def fixture_setup(self, fixturedef, request):  # noqa: ANN001, ANN201
+        """A fixture's lines count for every test that shares it: a module's fixture runs in
+        its first test only, and the file's other tests read what it made. (A hook wrapper:
+        main() marks it so, as this file imports no pytest for the client's sake.)"""
+        file = self.current.split("::")[0]
+        context = {"function": self.current, "class": f"fixture:{file}", "module": f"fixture:{file}"}
+        self.cov.switch_context(context.get(fixturedef.scope, "fixture:"))  # package, session: all
+        try:
+            return (yield)
+        finally:
+            self.cov.switch_context(self.current)
 
     def pytest_runtest_call(self, item) -> None:
         self.cov.switch_context(item.nodeid)
 
     def pytest_runtest_teardown(self, item) -> None:
-        self.cov.switch_context("fixture")
+        self.cov.switch_context(f"fixture:{item.nodeid.split('::')[0]}")
 
     def pytest_runtest_logreport(self, report) -> None:
         self.times[report.nodeid] = self.times.get(report.nodeid, 0.0) + report.duration
@@ -91,15 +102,23 @@ class Order:
         self.times: dict[str, float] = baseline["times"]
         self.spawners = set(baseline["spawners"])
         by_line = baseline["lines"]
-        self.reaching: set[str] = set().union(*(by_line.get(str(n), ()) for n in changed))
-        # run at import ("": the module's own lines) or in a fixture: every test depends on it
-        self.everyone = not changed or bool(self.reaching & {"", "fixture"})
+        contexts: set[str] = set().union(*(by_line.get(str(n), ()) for n in changed))
+        # a line run at import ("": the module's own lines) or in a session's fixture
+        # ("fixture:") reaches every test; one in a module's fixture every test of its file
+        self.everyone = not changed or bool(contexts & {"", "fixture:"})
+        self.reaching = {c for c in contexts if not c.startswith("fixture:")}
+        self.files = {c.removeprefix("fixture:").split("::")[0] for c in contexts if c.startswith("fixture:")}
+
+    def reaches(self, item) -> bool:
+        nodeid = item.nodeid
+        return (self.everyone or nodeid in self.reaching or nodeid in self.spawners
+                or nodeid.split("::")[0] in self.files)
 
     def pytest_collection_modifyitems(self, items: list, config) -> None:
-        left = [i for i in items if not (self.everyone or i.nodeid in self.reaching or i.nodeid in self.spawners)]
+        left = [i for i in items if not self.reaches(i)]
         if left:
             config.hook.pytest_deselected(items=left)
-        items[:] = sorted((i for i in items if i not in left),
+        items[:] = sorted((i for i in items if self.reaches(i)),
                           key=lambda i: self.times.get(i.nodeid, float("inf")))
 
 
@@ -265,6 +284,7 @@ def main(argv: list[str]) -> int:
         import pytest
         sep = argv.index("--")
         out, module = argv[1:sep]
+        Baseline.pytest_fixture_setup = pytest.hookimpl(wrapper=True)(Baseline.fixture_setup)
         plugin = Baseline(Path(out), Path(module))
         plugin.start()
         return int(pytest.main(argv[sep + 1:], plugins=[plugin]))
