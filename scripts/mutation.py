@@ -177,17 +177,50 @@ def unjudged_spans(path: Path) -> list[tuple[tuple[int, int], tuple[int, int]]]:
     return spans
 
 
+def bare_markers(path: Path) -> set[tuple[int, int]]:
+    """Where the parameter lists' bare `*` and `/` stand (keyword-only, positional-only):
+    cosmic-ray takes them for multiplication and division and swaps them, which only widens
+    or narrows how a function may be called, never what it does."""
+    import io
+    import tokenize
+    found = set()
+    depth = 0
+    after_def = False
+    prev = None
+    for tok in tokenize.generate_tokens(io.StringIO(path.read_text()).readline):
+        if tok.type == tokenize.NAME and tok.string in ("def", "lambda"):
+            after_def, depth = True, 0
+        elif after_def and tok.type == tokenize.OP:
+            if tok.string in "([{":
+                depth += 1
+            elif tok.string in ")]}":
+                depth -= 1
+                after_def = depth > 0
+            elif tok.string in ("*", "/") and depth == 1 and prev in ("(", ","):
+                found.add(tok.start)
+            elif tok.string == ":" and depth == 0:
+                after_def = False
+        if tok.type == tokenize.OP:
+            prev = tok.string
+    return found
+
+
 def skip_unjudged(path: Path, db: Path) -> None:
     from cosmic_ray.work_db import WorkDB, use_db
     from cosmic_ray.work_item import WorkerOutcome, WorkResult
 
     spans = unjudged_spans(path)
+    markers = bare_markers(path)
     with use_db(str(db), WorkDB.Mode.open) as wdb:
         for item in list(wdb.pending_work_items):
             start = tuple(item.mutations[0].start_pos)
             if any(a <= start < b for a, b in spans):
-                wdb.set_result(item.job_id, WorkResult(output="annotation or message",
-                                                       worker_outcome=WorkerOutcome.SKIPPED))
+                reason = "annotation or message"
+            elif start in markers:
+                reason = "a parameter list's bare * or /"
+            else:
+                continue
+            wdb.set_result(item.job_id, WorkResult(output=reason, worker_outcome=WorkerOutcome.SKIPPED))
 
 
 def baseline_file(g: Guarded) -> Path:
