@@ -36,7 +36,7 @@ def messages(topics, snap, topic):
 def test_the_base_link_screws_up_the_pole_along_its_own_helix(height):
     """Climbing h, the coil screws along itself: link 0 goes where the planned helix puts a
     link at height h, at the angle h / (r_pole tan φ) further round (link_frames(θ0, height0))."""
-    topics = ClimbTopics(ROBOT, PLAN, t0=0.0)
+    topics = ClimbTopics(ROBOT, PLAN, t0=0.0, simulated_time=False)
     c = cycle(1.0, odometry=height)
     (tf,) = messages(topics, Snapshot(c, ()), TF)
     base = next(x for x in tf.data["transforms"] if x["child_frame_id"] == "base_link")
@@ -55,7 +55,7 @@ def test_the_base_link_screws_up_the_pole_along_its_own_helix(height):
 def test_the_wheel_goals_integrate_the_commanded_speed():
     """Commanded 2 rad/s for 0.5 s, then −1 rad/s for 0.25 s: each wheel's goal position is
     1 − 0.25 = 0.75 rad, its goal velocity the command."""
-    topics = ClimbTopics(ROBOT, PLAN, t0=0.0)
+    topics = ClimbTopics(ROBOT, PLAN, t0=0.0, simulated_time=False)
     t = 0.0
     for k in range(51):
         t = 0.01 * k
@@ -71,7 +71,7 @@ def test_the_wheel_goals_integrate_the_commanded_speed():
 
 def test_the_plant_torques_name_the_joint_they_were_measured_at():
     """The twin's (links − 1, 3) torques, roll/pitch/yaw per joint, each under its joint's name."""
-    topics = ClimbTopics(ROBOT, PLAN, t0=0.0)
+    topics = ClimbTopics(ROBOT, PLAN, t0=0.0, simulated_time=False)
     torque = np.arange(18, dtype=float).reshape(6, 3) / 10  # joint k axis a: k·0.3 + a·0.1
     truth = SimpleNamespace(t=1.0, height=0.0, v_z=0.0, slip=0.0, slip_ratio=0.0, coil_angle=0.0,
                             joint_torque=torque, grip_margin=0.5)

@@ -135,11 +135,11 @@ def quaternion(r: np.ndarray) -> tuple[float, float, float, float]:
         q = [(r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w), w]
     else:
         i, j, m = k, (k + 1) % 3, (k + 2) % 3
-        s = 0.5 * math.sqrt(max(0.0, 1.0 + r[i, i] - r[j, j] - r[m, m]))
-        q = [0.0, 0.0, 0.0, (r[m, j] - r[j, m]) / (4 * s)]
-        q[i] = s
-        q[j] = (r[j, i] + r[i, j]) / (4 * s)
-        q[m] = (r[m, i] + r[i, m]) / (4 * s)
+        # 1 + 2 d_k − t >= 1 + d_k >= 2/3 here (t <= d_k, and the largest diagonal of a
+        # rotation is at least −1/3): no clamp needed
+        s = 0.5 * math.sqrt(1.0 + r[i, i] - r[j, j] - r[m, m])
+        v = {i: s, j: (r[j, i] + r[i, j]) / (4 * s), m: (r[m, i] + r[i, m]) / (4 * s)}
+        q = [v[0], v[1], v[2], (r[m, j] - r[j, m]) / (4 * s)]
     if q[3] < 0:
         q = [-v for v in q]
     return float(q[0]), float(q[1]), float(q[2]), float(q[3])
@@ -169,7 +169,7 @@ def _value(v: Any) -> str:
 class ClimbTopics:
     """Builds the messages of a climb of `robot` following `plan`; keeps the wheel integrals."""
 
-    def __init__(self, robot: Robot, plan: ClimbPlan, t0: float, simulated_time: bool = False) -> None:
+    def __init__(self, robot: Robot, plan: ClimbPlan, t0: float, simulated_time: bool) -> None:
         self.robot = robot
         self.simulated_time = simulated_time  # publish /clock
         self.plan = plan
