@@ -33,3 +33,13 @@ def test_a_wide_coil_whose_joints_turn_little_still_has_its_pitch():
     h = make_helix(PHI, 7, 0.19, radius=0.5, wheel_offset=0.055)
     q = inverse_kinematics(link_frames(h))
     assert math.degrees(math.asin(realised_rise_sine(ROBOT, q))) == pytest.approx(15.0, abs=0.3)
+
+
+def test_a_taper_that_leaves_no_pole_names_the_diameter_it_would_have_at_the_top():
+    """0.145 m narrowing by 0.5 m/m over 0.3 m: 0.145 − 0.15 = −0.005 m at the top."""
+    from helisnake.errors import GeometryError
+    from helisnake.model.grip import Surface
+    from helisnake.planner import plan_grip
+    h = make_helix(PHI, 7, 0.19, pole_diameter=0.145, wheel_offset=0.055)
+    with pytest.raises(GeometryError, match=r"narrows the pole from 0\.145 m to -0\.005 m"):
+        plan_grip(ROBOT, h, Surface(), taper=-0.5, height=0.3)

@@ -5,7 +5,8 @@ servo's error byte. Virtual time in sim://."""
 import numpy as np
 import pytest
 
-from helisnake.link import LinkGarbled, LinkLost
+from helisnake.link import HandshakeRefused, LinkGarbled, LinkLost
+from helisnake.protocol import spec
 from helisnake.servo.dxl import GOAL_POSITION, WRITE
 from helisnake.servo.mapping import goal_positions
 
@@ -58,3 +59,21 @@ def test_a_servo_that_refuses_a_write_reports_its_error_byte(open_sim):
     assert status.id == 1 and status.error == 0x08 and status.params == b""
     ok = link.passthrough(1, WRITE, bytes([GOAL_POSITION, 0x00, 0x02]))
     assert ok.error == 0
+
+
+def test_before_1_0_a_bridge_of_another_minor_version_is_refused(open_sim):
+    """Firmware 0.x promises nothing between minor versions: a host built for 0.2 refuses the
+    bridge's 0.1 and names both; the same minor shakes hands."""
+    assert spec.FW_VERSION_MAJOR == 0
+    with pytest.raises(HandshakeRefused, match=r"runs firmware 0\.1\.\d+, this host needs 0\.2\.x"):
+        open_sim(fw_version=(0, spec.FW_VERSION_MINOR + 1))
+    assert open_sim(fw_version=(0, spec.FW_VERSION_MINOR)).identity is not None
+
+
+def test_a_new_telemetry_period_is_configured_even_when_the_table_matches(open_sim):
+    """configure() skips a CONFIG the bridge already holds; a period 30 ms longer is not that."""
+    link = open_sim()
+    assert link.configure(telemetry_period=0.02, telemetry_mask=3)
+    assert not link.configure(telemetry_period=0.02, telemetry_mask=3)
+    assert link.configure(telemetry_period=0.05, telemetry_mask=3)
+    assert link.get_config().telemetry_period == pytest.approx(0.05)
