@@ -75,6 +75,7 @@ def test_the_pole_drawn_reaches_a_robot_length_past_both_ends_of_the_climb():
     (marker,) = one(topics().start(), POLE).data["markers"]
     assert marker["type"] == 3 and marker["action"] == 0  # CYLINDER, ADD
     z, length = marker["pose"]["position"]["z"], marker["scale"]["z"]
+    assert (marker["pose"]["position"]["x"], marker["pose"]["position"]["y"]) == (0.0, 0.0)  # on world z
     assert (z - length / 2, z + length / 2) == (pytest.approx(-1.33), pytest.approx(1.63))
     assert marker["scale"]["x"] == marker["scale"]["y"] == 0.145
     assert all(0.0 <= v <= 1.0 for v in marker["color"].values())
@@ -104,6 +105,9 @@ def test_a_stamp_is_the_runs_origin_plus_the_cycles_time_in_whole_nanoseconds():
     t = topics(t0=100.5)
     m = one(t.cycle(Snapshot(cycle(t=2.25), ())), JOINT_STATES)
     assert m.t_ns == 102_750_000_000
+    assert m.data["header"]["stamp"] == {"sec": 102, "nanosec": 750_000_000}
+    # what start() records is stamped at the run's origin
+    assert {s.t_ns for s in t.start()} == {100_500_000_000}
     assert t.t_ns(0.0) == 100_500_000_000
 
 
@@ -133,3 +137,20 @@ def test_each_joint_frame_turns_by_its_angle_about_its_own_axis():
             q = tf[f"joint_{j + 1}_{axis}_frame"]["transform"]["rotation"]
             want = Rotation.from_rotvec(np.array(vector) * goals[j, k]).as_quat()  # x, y, z, w
             assert [q["x"], q["y"], q["z"], q["w"]] == pytest.approx(want, abs=1e-12), (j, axis)
+
+
+def test_the_grip_and_the_plants_slip_arrays_start_at_their_first_field():
+    """Float64MultiArray's data_offset is where a reader starts: 0, the first named field."""
+    from types import SimpleNamespace
+
+    from helisnake.controller.grip_sense import GripFeel
+    from helisnake.record.topics import GRIP, GRIP_FIELDS, PLANT_SLIP, PLANT_SLIP_FIELDS
+    feel = GripFeel(np.zeros((6, 3)), 52.5, 0.145, 3.0, 0.4)
+    truth = SimpleNamespace(t=1.0, height=0.1, v_z=0.01, slip=0.001, slip_ratio=0.02, coil_angle=0.3,
+                            joint_torque=None, grip_margin=0.6)
+    out = topics().cycle(Snapshot(cycle(grip=feel, squeeze=2e-3), (), truth))
+    grip, slip = one(out, GRIP).data, one(out, PLANT_SLIP).data
+    assert grip["layout"]["data_offset"] == 0 and slip["layout"]["data_offset"] == 0
+    assert dict(zip(GRIP_FIELDS, grip["data"])) == {"normal_force_n": 52.5, "pole_diameter_m": 0.145,
+                                                    "carried_mass_kg": 3.0, "torque_share": 0.4, "squeeze_m": 2e-3}
+    assert dict(zip(PLANT_SLIP_FIELDS, slip["data"])) == {"slip_m_s": 0.001, "slip_ratio": 0.02, "grip_margin": 0.6}
