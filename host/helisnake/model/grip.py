@@ -138,6 +138,7 @@ def squeeze_profile(joints: int) -> np.ndarray:
     neighbour off the pole). On the twin 0, ½, 1 still let the leading links wind up to
     81–84 % of stall in 3 of 5 climbs; 0, ¼, 1 stayed under 80 % in 4 of 4."""
     j = np.arange(joints)
+    # (the 0.5's sign is squared away: the mutation gate's −0.5 is an equivalent mutant)
     return np.minimum(1.0, (0.5 * np.minimum(j, joints - 1 - j)) ** 2)
 
 
@@ -166,7 +167,7 @@ def straddle(robot: Robot, pitch: float, pole_radius: float) -> float:
     """m: how far a link's wheels, out to their outer edges, stand off a round pole
     where its centre line touches it."""
     d = 0.5 * (robot.wheel_track + robot.wheel_width) * math.sin(pitch)
-    return d * d / (2.0 * pole_radius)
+    return d * d / (2.0 * pole_radius)  # d's sign is squared away (an equivalent mutant)
 
 
 @dataclass(frozen=True)
@@ -258,6 +259,7 @@ def analyse(robot: Robot, pitch: float, radius: float, surface: Surface, squeeze
     h = make_helix(pitch, robot.links, robot.link_length, radius=radius, wheel_offset=0.5 * radius)
     q = np.zeros((robot.links - 1, 4))
     q[:, :3] = inverse_kinematics(link_frames(h))
+    # every joint of the helix has the same angles, so the same G: joint 0 stands for all
     gravity = np.abs(link_gravity(robot, q)[0, :3]) * (m / (robot.links * robot.link_mass))
     joint = stiffness * squeeze_error + gravity
     wheels = robot.links * robot.wheels_per_link
