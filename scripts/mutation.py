@@ -26,7 +26,7 @@ import sys
 import tempfile
 import time
 import tomllib
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -331,7 +331,9 @@ def main(argv: list[str] | None = None) -> int:
     # the largest modules first, so that a long one does not start last and run alone
     by_size = sorted(rows, key=lambda r: -(ROOT / PACKAGE / r.module).stat().st_size)
     with ThreadPoolExecutor(args.jobs) as pool:
-        for g, s in zip(by_size, pool.map(run, by_size)):
+        futures = {pool.submit(run, g): g for g in by_size}
+        for done in as_completed(futures):  # each module's line as soon as it is done
+            g, s = futures[done], done.result()
             scores[g.module] = (g, s)
             print(f"{g.module}: {s.killed}/{s.total} killed ({s.share:.1%}) in {s.seconds / 60:.1f} min, "
                   f"{s.cpu / 60:.1f} min of CPU, load {os.getloadavg()[0]:.1f}", flush=True)
