@@ -23,12 +23,14 @@ def test_a_bridge_silent_after_its_ack_is_lost_not_garbled(open_sim):
     assert not isinstance(e.value, LinkGarbled)
 
 
-@pytest.mark.parametrize("period", [0.02, 0.05])
-def test_the_configuration_reads_back_in_seconds(open_sim, period):
+@pytest.mark.parametrize("period, watchdog", [(0.02, 0.5), (0.05, 0.5), (0.9, 2.0)])
+def test_the_configuration_reads_back_in_seconds(open_sim, period, watchdog):
+    """Sent and read back in whole milliseconds: 0.9 s is 900 ms, 2 s is 2000 ms, exactly."""
     link = open_sim()
-    link.configure(watchdog=0.5, telemetry_period=period, telemetry_mask=3)
+    link.configure(watchdog=watchdog, telemetry_period=period, telemetry_mask=3)
     c = link.get_config()
-    assert c.telemetry_period == pytest.approx(period, rel=1e-9) and c.watchdog == pytest.approx(0.5, rel=1e-9)
+    assert c.telemetry_period == pytest.approx(period, rel=1e-9)
+    assert c.watchdog == pytest.approx(watchdog, rel=1e-9)
     assert c.telemetry_mask == 3
 
 
