@@ -95,3 +95,10 @@ def test_on_a_short_coil_the_joint_with_the_whole_share_holds_the_analysis_torqu
     np.testing.assert_allclose(loads[1], a.joint_torque)
     np.testing.assert_allclose(loads[2], a.joint_torque)
     np.testing.assert_allclose(loads[0], a.gravity_torque)
+
+
+def test_standing_still_below_a_height_is_never_refused(paper):
+    # no climb to make: the refusal has nothing to judge (and must not divide by the speed)
+    robot, g = paper
+    assert endurance(robot, g.strained, 0.0, 1.0).refusal() is None
+    assert endurance(robot, g.strained, 1 / 60, 0.0).refusal() is None

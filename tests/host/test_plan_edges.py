@@ -43,3 +43,12 @@ def test_a_taper_that_leaves_no_pole_names_the_diameter_it_would_have_at_the_top
     h = make_helix(PHI, 7, 0.19, pole_diameter=0.145, wheel_offset=0.055)
     with pytest.raises(GeometryError, match=r"narrows the pole from 0\.145 m to -0\.005 m"):
         plan_grip(ROBOT, h, Surface(), taper=-0.5, height=0.3)
+
+
+def test_a_plan_starts_link_0_at_angle_0_and_height_0_unless_told():
+    """theta0 and height0 default to the model's origin: link 0's midpoint at (0, 0, R) in the
+    model's frame (y up the pole), R = 0.0725 + 0.055 m."""
+    p = plan(ROBOT, PHI, pole_diameter=0.145)
+    assert list(p.frames.midpoints[0]) == pytest.approx([0.0, 0.0, 0.1275], abs=1e-12)
+    moved = plan(ROBOT, PHI, pole_diameter=0.145, theta0=0.3, height0=0.2)
+    assert moved.frames.midpoints[0][1] == pytest.approx(0.2)
