@@ -15,19 +15,25 @@ from __future__ import annotations
 
 import argparse
 import ast
+import compileall
 import json
 import os
+import resource
 import shlex
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 import tomllib
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+import mutation_worker as worker
+
 ROOT = Path(__file__).resolve().parent.parent
+WORKER = ROOT / "scripts" / "mutation_worker.py"
 PACKAGE = Path("host/helisnake")
 OUT = ROOT / "build" / "mutation"
 # what the copy leaves out: the venv, history and builds the guarding tests do not use
@@ -56,7 +62,7 @@ EXCLUDED = [
 ]
 # -x: a killed mutant costs its first failing test only; the plugins left out cost a second
 # of start-up per mutant (hypothesis' tests run without its pytest plugin)
-PYTEST = ["-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-p", "no:benchmark",
+PYTEST = ["-x", "-q", "-p", "no:cacheprovider", "-p", "no:benchmark",
           "-p", "no:hypothesispytest", "-o", "addopts=", "-W", "ignore"]
 
 
@@ -98,6 +104,11 @@ def copy_tree(g: Guarded) -> Path:
         shutil.rmtree(tree)
     shutil.copytree(ROOT, tree, ignore=lambda d, names: [n for n in names if n in NOT_COPIED],
                     symlinks=True)
+    # bytecode checked by the source's hash: a mutant (whatever its timestamp) is compiled
+    # afresh, every other module is read from its .pyc instead of compiled once per mutant
+    for part in ("host", "tests"):
+        compileall.compile_dir(tree / part, quiet=1,
+                               invalidation_mode=compileall.py_compile.PycInvalidationMode.CHECKED_HASH)
     return tree
 
 
@@ -108,8 +119,18 @@ def env(tree: Path) -> dict[str, str]:
     return e
 
 
+def pytest_args(g: Guarded) -> list[str]:
+    return [*PYTEST, *g.tests]
+
+
+def socket_path(g: Guarded) -> str:
+    # a unix socket's path is at most 107 bytes: not under the tree, whose path may be long
+    return str(Path(tempfile.gettempdir()) / f"helisnake-mutation.{os.getpid()}.{g.name}.sock")
+
+
 def test_command(g: Guarded) -> list[str]:
-    return [sys.executable, *PYTEST, *g.tests]
+    """A mutant's tests: a client of the module's warm pytest (scripts/mutation_worker.py)."""
+    return [sys.executable, "-S", "-I", str(WORKER), "run", socket_path(g)]
 
 
 def cosmic_ray(tree: Path, *args: str) -> None:
@@ -156,23 +177,63 @@ def unjudged_spans(path: Path) -> list[tuple[tuple[int, int], tuple[int, int]]]:
     return spans
 
 
+def bare_markers(path: Path) -> set[tuple[int, int]]:
+    """Where the parameter lists' bare `*` and `/` stand (keyword-only, positional-only):
+    cosmic-ray takes them for multiplication and division and swaps them, which only widens
+    or narrows how a function may be called, never what it does."""
+    import io
+    import tokenize
+    found = set()
+    depth = 0
+    after_def = False
+    prev = None
+    for tok in tokenize.generate_tokens(io.StringIO(path.read_text()).readline):
+        if tok.type == tokenize.NAME and tok.string in ("def", "lambda"):
+            after_def, depth = True, 0
+        elif after_def and tok.type == tokenize.OP:
+            if tok.string in "([{":
+                depth += 1
+            elif tok.string in ")]}":
+                depth -= 1
+                after_def = depth > 0
+            elif tok.string in ("*", "/") and depth == 1 and prev in ("(", ","):
+                found.add(tok.start)
+            elif tok.string == ":" and depth == 0:
+                after_def = False
+        if tok.type == tokenize.OP:
+            prev = tok.string
+    return found
+
+
 def skip_unjudged(path: Path, db: Path) -> None:
     from cosmic_ray.work_db import WorkDB, use_db
     from cosmic_ray.work_item import WorkerOutcome, WorkResult
 
     spans = unjudged_spans(path)
+    markers = bare_markers(path)
     with use_db(str(db), WorkDB.Mode.open) as wdb:
         for item in list(wdb.pending_work_items):
             start = tuple(item.mutations[0].start_pos)
             if any(a <= start < b for a, b in spans):
-                wdb.set_result(item.job_id, WorkResult(output="annotation or message",
-                                                       worker_outcome=WorkerOutcome.SKIPPED))
+                reason = "annotation or message"
+            elif start in markers:
+                reason = "a parameter list's bare * or /"
+            else:
+                continue
+            wdb.set_result(item.job_id, WorkResult(output=reason, worker_outcome=WorkerOutcome.SKIPPED))
+
+
+def baseline_file(g: Guarded) -> Path:
+    return OUT / f"{g.name}.baseline.json"
 
 
 def baseline(g: Guarded, tree: Path) -> float:
-    """The guarding tests on the unmutated tree: they must pass; their time sets the timeout."""
+    """The guarding tests on the unmutated tree: they must pass; their time sets the timeout,
+    and each test's time and the lines it runs the order the mutants run them in."""
     start = time.monotonic()
-    run = subprocess.run(test_command(g), cwd=tree, env=env(tree), capture_output=True, text=True)
+    run = subprocess.run([sys.executable, str(WORKER), "baseline", str(baseline_file(g)),
+                          str(tree / PACKAGE / g.module), "--", *pytest_args(g)],
+                         cwd=tree, env=env(tree), capture_output=True, text=True)
     took = time.monotonic() - start
     if run.returncode != 0:
         tail = "\n".join((run.stdout + run.stderr).strip().splitlines()[-15:])
@@ -185,7 +246,8 @@ class Score:
     killed: int
     total: int
     survivors: list[str]
-    seconds: float
+    seconds: float  # the mutants' wall time
+    cpu: float  # s of CPU the mutants' tests took
 
     @property
     def share(self) -> float:
@@ -223,7 +285,21 @@ def _run(g: Guarded, tree: Path) -> Score:
     print(f"{g.module}: {pending} mutants against {len(g.tests)} test file(s), "
           f"baseline {took:.1f} s, about {pending * took / 60:.0f} min", flush=True)
     start = time.monotonic()
-    cosmic_ray(tree, "cosmic-ray", "exec", str(cfg), str(db))
+    sock = socket_path(g)
+    Path(sock).unlink(missing_ok=True)
+    server = subprocess.Popen([sys.executable, str(WORKER), "serve", sock, str(tree),
+                               str(tree / PACKAGE / g.module), str(baseline_file(g)), "--", *pytest_args(g)],
+                              cwd=tree, env=env(tree), stdout=subprocess.PIPE, text=True)
+    cpu = float("nan")
+    try:
+        if server.stdout.readline().strip() != "ready":
+            sys.exit(f"mutation: {g.module}: the warm pytest did not start")
+        cosmic_ray(tree, "cosmic-ray", "exec", str(cfg), str(db))
+        cpu = worker.stop(sock)
+    finally:
+        server.kill()
+        server.wait()
+        Path(sock).unlink(missing_ok=True)
     seconds = time.monotonic() - start
     killed = total = 0
     survivors = []
@@ -237,7 +313,7 @@ def _run(g: Guarded, tree: Path) -> Score:
             else:
                 killed += 1
     survivors.sort(key=lambda s: int(s.split(":")[1].split()[0]))
-    return Score(killed, total, survivors, seconds)
+    return Score(killed, total, survivors, seconds, cpu)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -252,15 +328,25 @@ def main(argv: list[str] | None = None) -> int:
     scores: dict[str, tuple[Guarded, Score]] = {}
     begin = time.monotonic()
     # each module's mutants are subprocesses (pytest), so threads are enough to run modules side by side
+    # the largest modules first, so that a long one does not start last and run alone
+    by_size = sorted(rows, key=lambda r: -(ROOT / PACKAGE / r.module).stat().st_size)
     with ThreadPoolExecutor(args.jobs) as pool:
-        for g, s in zip(rows, pool.map(run, rows)):
+        futures = {pool.submit(run, g): g for g in by_size}
+        for done in as_completed(futures):  # each module's line as soon as it is done
+            g, s = futures[done], done.result()
             scores[g.module] = (g, s)
-            print(f"{g.module}: {s.killed}/{s.total} killed ({s.share:.1%}) in {s.seconds / 60:.1f} min", flush=True)
+            print(f"{g.module}: {s.killed}/{s.total} killed ({s.share:.1%}) in {s.seconds / 60:.1f} min, "
+                  f"{s.cpu / 60:.1f} min of CPU, load {os.getloadavg()[0]:.1f}", flush=True)
             for line in s.survivors:
                 print(line, flush=True)
-    print(f"\nmutation score per module ({(time.monotonic() - begin) / 60:.1f} min):")
+    used = resource.getrusage(resource.RUSAGE_CHILDREN)
+    print(f"\nmutation score per module ({(time.monotonic() - begin) / 60:.1f} min, "
+          f"{sum(s.cpu for _, s in scores.values()) / 60:.1f} min of the mutants' CPU, "
+          f"{(used.ru_utime + used.ru_stime) / 60:.1f} min of CPU in all, "
+          f"load {os.getloadavg()[0]:.1f}):")
     below = []
-    for g, s in scores.values():
+    for g in rows:
+        s = scores[g.module][1]
         verdict = "" if g.target is None else ("  ok" if s.share >= g.target else "  BELOW")
         target = "reported" if g.target is None else f"target {g.target:.0%}"
         print(f"  {g.module:28s} {s.killed:4d}/{s.total:<4d} {s.share:6.1%}  {len(s.survivors):3d} survive  "

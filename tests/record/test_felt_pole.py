@@ -100,7 +100,7 @@ def test_a_felt_pole_is_drawn_once_planned_and_the_coil_on_it():
     phi = math.radians(15.0)
     provisional = ClimbPlan(pole_diameter=0.27, pitch=phi, speed=1 / 60, height=0.3)
     measured = ClimbPlan(pole_diameter=0.1432, pitch=phi, speed=1 / 60, height=0.3, squeeze=0.002)
-    topics = ClimbTopics(ROBOT, provisional, t0=100.0, felt=True)
+    topics = ClimbTopics(ROBOT, provisional, t0=100.0, simulated_time=False, felt=True)
     assert POLE not in [m.topic for m in topics.start()]
     (pole,) = topics.planned(measured, 12.5)
     assert pole.topic == POLE and pole.t_ns == round(112.5e9)
@@ -112,7 +112,7 @@ def test_a_felt_pole_is_drawn_once_planned_and_the_coil_on_it():
     p = base["transform"]["translation"]
     assert [p["x"], p["y"], p["z"]] == pytest.approx(MODEL_TO_WORLD @ link_frames(helix).midpoints[0], abs=1e-9)
     # a pole given (and trusted) is drawn at the start, as before
-    assert POLE in [m.topic for m in ClimbTopics(ROBOT, measured, t0=0.0).start()]
+    assert POLE in [m.topic for m in ClimbTopics(ROBOT, measured, t0=0.0, simulated_time=False).start()]
 
 
 def test_the_live_view_serves_the_pole_once_planned():
