@@ -251,16 +251,24 @@ def watch(conn: socket.socket, pid: int) -> int | None:
             return None
 
 
+def _answer(conn: socket.socket, n: int) -> bytes | None:
+    """The server's n-byte answer, or None when it closed the connection first."""
+    data = b""
+    while len(data) < n:
+        chunk = conn.recv(n - len(data))
+        if not chunk:
+            return None
+        data += chunk
+    return data
+
+
 def run(sock_path: str) -> int:
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
         conn.connect(sock_path)
         socket.send_fds(conn, [b"run"], [1, 2])
-        data = b""
-        while len(data) < 4:
-            chunk = conn.recv(4 - len(data))
-            if not chunk:
-                return 3  # the server lost the child: count the mutant killed, as a crash is
-            data += chunk
+        data = _answer(conn, 4)
+    if data is None:
+        return 3  # the server lost the child: count the mutant killed, as a crash is
     code = struct.unpack("!i", data)[0]
     return code if code >= 0 else 1  # a child killed by a signal (a mutant's crash) is a failure
 
@@ -270,13 +278,8 @@ def stop(sock_path: str) -> float:
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
         conn.connect(sock_path)
         socket.send_fds(conn, [b"stop"], [1, 2])
-        data = b""
-        while len(data) < 8:
-            chunk = conn.recv(8 - len(data))
-            if not chunk:
-                return float("nan")
-            data += chunk
-    return struct.unpack("!d", data)[0]
+        data = _answer(conn, 8)
+    return float("nan") if data is None else struct.unpack("!d", data)[0]
 
 
 def main(argv: list[str]) -> int:

@@ -3,28 +3,13 @@ docstring (docs/mutation.md: the gate's survivors). The squeeze changes by taper
 over the climb, so every setting is judged at both ends: its grip where the grip is weaker,
 its joints where they work harder. A setting is within stall only when the harder end is."""
 
-import math
-
-import numpy as np
 import pytest
 
 from helisnake.model.grip import Surface, analyse, squeeze_profile
-from helisnake.model.helix import make_helix
-from helisnake.model.robot import default_robot
 from helisnake.planner import plan_grip
 from helisnake.servo.dxl import slope_stiffness
-
-ROBOT = default_robot()
-SLOPES = (4, 8, 16, 32)  # stiffest first
-SQUEEZES = tuple(0.5e-3 * i for i in range(1, 21))  # m
-
-
-def helix(pitch_deg, pole):
-    return make_helix(math.radians(pitch_deg), 7, 0.19, pole_diameter=pole, wheel_offset=0.055)
-
-
-def share(a):
-    return float(np.max(a.joint_torque)) / a.stall_torque
+from tests.monitor.test_grip_recommendation import ROBOT, SLOPES, SQUEEZES, helix
+from tests.monitor.test_grip_recommendation import torque_share as share
 
 
 def settings(h, mass, taper, height):
